@@ -1,0 +1,39 @@
+"""One place that initialises NVIDIA Warp for the package.
+
+Kernels are compiled once and cached in ``$BEDLOAD_KERNEL_CACHE`` (default ``~/.cache/bedload/warp``) so the
+tests and repeated runs do not recompile them.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+_initialised = False
+
+
+def kernel_cache_dir() -> Path:
+    """Directory holding compiled Warp kernels."""
+    default = Path.home() / ".cache" / "bedload" / "warp"
+    return Path(os.environ.get("BEDLOAD_KERNEL_CACHE", default))
+
+
+def init_warp():
+    """Import and initialise Warp once (quiet, with the package's kernel cache); returns the ``warp`` module."""
+    global _initialised
+    import warp as wp
+
+    if not _initialised:
+        path = kernel_cache_dir()
+        path.mkdir(parents=True, exist_ok=True)
+        wp.config.kernel_cache_dir = str(path)
+        wp.config.quiet = True
+        wp.init()
+        _initialised = True
+    return wp
+
+
+def cuda_available() -> bool:
+    """True when Warp sees at least one CUDA device."""
+    wp = init_warp()
+    return wp.get_cuda_device_count() > 0
