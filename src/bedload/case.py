@@ -1,0 +1,373 @@
+"""The bedload case: one TOML format for the particle (EL) and continuum (EE) models.
+
+A case file has the sections ``[particles]``, ``[fluid]``, ``[channel]``, ``[numerics]``, ``[rheology]`` and
+``[output]`` (see docs/case-files.md). Plain numbers are SI; strings such as ``"6 mm"`` carry a unit.
+Lengths of the channel are counted in particle diameters. Every default is resolved on load, so
+``Case.to_toml()`` writes the complete case that was run.
+
+Geometry (z from the domain bottom): the fixed rough bottom is one layer of spheres whose centres lie
+near z_r = d/2 (the rough-bottom reference plane); the nominal bed top is z_b = z_r + layers * d; the free
+surface is h = z_b + water_depth * d.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from functools import partial
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import tomli_w
+from annotated_types import Ge, Gt, Le, Lt
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
+
+from bedload.constants import GRAVITY, VON_KARMAN
+from bedload.errors import InputError
+from bedload.laws.drag import DragLaw, settling_velocity
+from bedload.laws.rheology import JOP_CLASSICAL, PAPER_BEDLOAD, Rheology
+from bedload.laws.transport import shear_velocity, suspension_number
+from bedload.units import SI_UNIT, parse_quantity
+
+
+def _quantity(dimension: str):
+    return BeforeValidator(partial(parse_quantity, dimension=dimension))
+
+
+Length = Annotated[float, _quantity("length")]
+Density = Annotated[float, _quantity("density")]
+Viscosity = Annotated[float, _quantity("kinematic_viscosity")]
+Time = Annotated[float, _quantity("time")]
+Angle = Annotated[float, _quantity("angle")]
+Stiffness = Annotated[float, _quantity("stiffness")]
+Diameters = Annotated[float, _quantity("diameters")]
+
+_UNIT_OF = {Length: "m", Density: "kg/m3", Viscosity: "m2/s", Time: "s", Angle: "rad", Stiffness: "N/m",
+            Diameters: "d"}
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+
+class Particles(_Section):
+    """Monodisperse spheres."""
+
+    diameter: Length = Field(0.006, gt=0, le=1.0, description="particle diameter d (m)")
+    density: Density = Field(2500.0, gt=0, le=25000.0, description="particle density rho_p (kg/m3)")
+    restitution: float = Field(0.5, gt=0, le=1.0, description="normal restitution coefficient e_n (-)")
+    friction: float = Field(0.4, ge=0, le=10.0, description="Coulomb contact friction mu_p (-)")
+    stiffness: Stiffness | None = Field(None, gt=0, description="normal contact stiffness k_n (N/m); "
+                                        "default from the rigid-grain rule")
+    rigidity: float = Field(1e4, ge=10.0, le=1e9, description="rigid-grain factor: k_n = rigidity * P_max * d")
+    time_step_fraction: float = Field(0.1, gt=0, le=0.5, description="DEM step as a fraction of the contact "
+                                      "duration t_c = pi sqrt(m_eff/k_n)")
+
+
+class Fluid(_Section):
+    """Newtonian fluid and its mixing-length turbulence closure."""
+
+    density: Density = Field(1000.0, gt=0, le=25000.0, description="fluid density rho_f (kg/m3)")
+    viscosity: Viscosity = Field(1e-6, gt=0, le=1.0, description="kinematic viscosity nu_f (m2/s)")
+    kappa: float = Field(VON_KARMAN, gt=0, le=1.0, description="von Karman constant (-)")
+    mixing_phi_max: float = Field(0.61, gt=0, le=0.74, description="phi_max of the Li & Sawamoto mixing "
+                                  "length (-): turbulence is damped where phi reaches it")
+    drag_inertial: float = Field(0.4, ge=0, le=10.0, description="Dallavalle a in C_D = (a + b/Re_p)(1-phi)^-n")
+    drag_viscous: float = Field(24.4, ge=0, le=100.0, description="Dallavalle b")
+    hindrance_exponent: float = Field(3.1, ge=0, le=10.0, description="Richardson-Zaki exponent n")
+
+
+class Channel(_Section):
+    """The tilted bi-periodic channel. Lengths in particle diameters."""
+
+    slope: Angle = Field(0.05, gt=0, lt=1.0, description="inclination alpha (rad)")
+    water_depth: Diameters = Field(9.0, gt=0, le=1e4, description="water depth above the nominal bed top (d)")
+    cell_length: Diameters = Field(10.0, ge=2.0, le=1e4, description="streamwise cell length (d)")
+    cell_width: Diameters = Field(10.0, ge=2.0, le=1e4, description="spanwise cell width (d)")
+    mobile_layers: float = Field(10.0, gt=0, le=1000.0, description="mobile bed thickness (layers of d)")
+    bed_packing: float = Field(0.61, gt=0.3, le=0.74, description="packing fraction that converts layers "
+                               "to particles and solid volume (-)")
+
+
+class Numerics(_Section):
+    """Time steps, averaging and run control."""
+
+    fluid_period: Time = Field(1e-2, gt=0, le=10.0, description="fluid time step / coupling period (s)")
+    fluid_cells: int = Field(0, ge=0, le=1_000_000, description="fluid grid cells (0: d/10 spacing)")
+    slice_thickness: Diameters = Field(1.0 / 30.0, gt=0, le=1.0, description="averaging slice thickness (d)")
+    sample_period: Time = Field(0.1, gt=0, le=100.0, description="profile sampling period (s)")
+    averaging_duration: Time = Field(300.0, gt=0, le=1e7, description="time averaged after steady state (s)")
+    max_spinup_duration: Time = Field(60.0, gt=0, le=1e7, description="longest wait for steady state (s)")
+    checkpoint_period: Time = Field(10.0, gt=0, le=1e7, description="simulated time between checkpoints (s)")
+    seed: int = Field(0, ge=0, le=2**63 - 1, description="random seed (bed generation, fluctuations)")
+
+
+class RheologySection(_Section):
+    """mu(I), phi(I) closure of the Euler-Euler model. ``preset`` fills what is not given."""
+
+    preset: Literal["bedload", "classical"] = Field("bedload", description="bedload: Maurin et al. 2016 fit; "
+                                                    "classical: Jop et al. 2006")
+    mu_s: float | None = Field(None, ge=0, le=5.0, description="static friction mu_s (-)")
+    mu_2: float | None = Field(None, ge=0, le=5.0, description="limiting friction mu_2 (-)")
+    i0: float | None = Field(None, gt=0, le=100.0, description="I0 (-)")
+    phi_max: float | None = Field(None, gt=0, le=0.74, description="phi(I=0) (-)")
+    dilatancy: float | None = Field(None, gt=0, le=100.0, description="b (bedload phi form) or a (linear)")
+    phi_form: Literal["bedload", "linear"] | None = Field(None, description="phi(I) form")
+    regularisation: float = Field(1e-6, gt=0, le=1e-1, description="inertial number I_reg below which mu(I) "
+                                  "is regularised as a viscous creep (-)")
+
+    @model_validator(mode="after")
+    def _check_friction_order(self):
+        r = self.resolved()
+        if not r.mu_2 > r.mu_s:
+            raise ValueError(f"mu_2 ({r.mu_2}) must be larger than mu_s ({r.mu_s})")
+        return self
+
+    def resolved(self) -> Rheology:
+        base = PAPER_BEDLOAD if self.preset == "bedload" else JOP_CLASSICAL
+        pick = lambda value, default: default if value is None else value  # noqa: E731
+        return Rheology(
+            mu_s=pick(self.mu_s, base.mu_s), mu_2=pick(self.mu_2, base.mu_2), i0=pick(self.i0, base.i0),
+            phi_max=pick(self.phi_max, base.phi_max), dilatancy=pick(self.dilatancy, base.dilatancy),
+            phi_form=pick(self.phi_form, base.phi_form),
+        )
+
+
+class Output(_Section):
+    """What a run writes besides profiles and time series."""
+
+    vtk_period: Time = Field(0.0, ge=0, le=1e7, description="simulated time between VTK snapshots (0: none)")
+    log_period: Time = Field(1.0, gt=0, le=1e7, description="simulated time between log lines (s)")
+
+
+class Case(_Section):
+    """A complete bedload case (all sections resolved)."""
+
+    name: str = Field("case", min_length=1, max_length=200, pattern=r"^[A-Za-z0-9_.\-]+$")
+    description: str = ""
+    particles: Particles = Particles()
+    fluid: Fluid = Fluid()
+    channel: Channel = Channel()
+    numerics: Numerics = Numerics()
+    rheology: RheologySection = RheologySection()
+    output: Output = Output()
+
+    # --- geometry (m) -------------------------------------------------------------------------------
+    @property
+    def d(self) -> float:
+        return self.particles.diameter
+
+    @property
+    def rough_bottom_level(self) -> float:
+        """z_r = d/2: the reference plane of the fixed rough bottom's sphere centres (m)."""
+        return 0.5 * self.d
+
+    @property
+    def bed_top(self) -> float:
+        """Nominal bed top z_b = z_r + layers d (m)."""
+        return self.rough_bottom_level + self.channel.mobile_layers * self.d
+
+    @property
+    def free_surface(self) -> float:
+        """Free surface elevation h = z_b + water_depth d (m)."""
+        return self.bed_top + self.channel.water_depth * self.d
+
+    @property
+    def cell_size(self) -> tuple[float, float]:
+        """(Lx, Ly) in m."""
+        return self.channel.cell_length * self.d, self.channel.cell_width * self.d
+
+    @property
+    def drag_law(self) -> DragLaw:
+        f = self.fluid
+        return DragLaw(f.drag_inertial, f.drag_viscous, f.hindrance_exponent)
+
+    @property
+    def gravity_vector(self) -> tuple[float, float, float]:
+        """g (sin a, 0, -cos a) in m/s^2 in the tilted frame (x down the slope, z wall-normal)."""
+        a = self.channel.slope
+        return (GRAVITY * math.sin(a), 0.0, -GRAVITY * math.cos(a))
+
+    def derived(self) -> "DerivedNumbers":
+        return DerivedNumbers.of(self)
+
+    # --- TOML ------------------------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved case as plain SI values (None entries dropped)."""
+        def clean(obj):
+            if isinstance(obj, dict):
+                return {k: clean(v) for k, v in obj.items() if v is not None}
+            return obj
+        return clean(self.model_dump())
+
+    def to_toml(self) -> str:
+        return tomli_w.dumps(self.to_dict())
+
+    def with_updates(self, **sections: dict[str, Any]) -> "Case":
+        """A copy with some fields replaced, e.g. ``case.with_updates(channel={"water_depth": 12})``."""
+        data = self.to_dict()
+        for section, values in sections.items():
+            if isinstance(values, dict):
+                data.setdefault(section, {}).update(values)
+            else:
+                data[section] = values
+        return case_from_dict(data)
+
+
+def _field_info(model: type[BaseModel], loc: tuple):
+    """The FieldInfo of a location in the case, or None."""
+    info = None
+    for key in loc:
+        if not (isinstance(model, type) and issubclass(model, BaseModel)) or key not in model.model_fields:
+            return None
+        info = model.model_fields[key]
+        model = info.annotation
+        if hasattr(model, "__args__"):  # Optional[...]: take the model member
+            model = next((a for a in model.__args__ if isinstance(a, type) and issubclass(a, BaseModel)), model)
+    return info
+
+
+def _allowed(info) -> str:
+    """Human-readable allowed range of a field, from its constraints and unit."""
+    if info is None:
+        return ""
+    low, high, low_open, high_open = "-inf", "inf", True, True
+    for m in info.metadata:
+        if isinstance(m, Gt):
+            low, low_open = m.gt, True
+        elif isinstance(m, Ge):
+            low, low_open = m.ge, False
+        elif isinstance(m, Lt):
+            high, high_open = m.lt, True
+        elif isinstance(m, Le):
+            high, high_open = m.le, False
+    unit = ""
+    for m in info.metadata:
+        if isinstance(m, BeforeValidator) and isinstance(m.func, partial):
+            unit = " " + SI_UNIT[m.func.keywords["dimension"]]
+    ann = info.annotation
+    if ann in (int, float) or unit or (hasattr(ann, "__args__") and float in getattr(ann, "__args__", ())):
+        return f"allowed {'(' if low_open else '['}{low}, {high}{')' if high_open else ']'}{unit}"
+    if hasattr(ann, "__args__") and all(isinstance(a, str) for a in getattr(ann, "__args__", ())):
+        return "allowed " + " | ".join(ann.__args__)
+    return ""
+
+
+def format_validation_error(error: ValidationError, source: str = "case") -> str:
+    """One line naming the first bad field, what is wrong and the allowed range."""
+    first = error.errors()[0]
+    loc = tuple(first["loc"])
+    where = ".".join(str(p) for p in loc) or "(top level)"
+    kind = first["type"]
+    if kind == "extra_forbidden":
+        parent = _field_info(Case, loc[:-1])
+        model = parent.annotation if parent else Case
+        known = ", ".join(model.model_fields) if hasattr(model, "model_fields") else ""
+        return f"{source}: unknown key '{where}' (known keys here: {known})"
+    message = first["msg"].removeprefix("Value error, ")
+    got = first.get("input")
+    got_text = f" (got {got!r})" if got is not None and not isinstance(got, dict) else ""
+    allowed = _allowed(_field_info(Case, loc))
+    return f"{source}: {where}: {message}{got_text}" + (f"; {allowed}" if allowed else "")
+
+
+def case_from_dict(data: dict[str, Any], source: str = "case") -> Case:
+    """Validate a case dictionary; raises :class:`InputError` with a one-line message."""
+    try:
+        return Case.model_validate(data)
+    except ValidationError as error:
+        raise InputError(format_validation_error(error, source)) from None
+
+
+def load_case(path: str | Path) -> Case:
+    """Read and validate a TOML case file."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"case file '{path}' does not exist")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as error:
+        raise InputError(f"{path}: not valid TOML: {error}") from None
+    return case_from_dict(data, source=str(path))
+
+
+@dataclass(frozen=True)
+class DerivedNumbers:
+    """Numbers derived from a case (SI). See docs/case-files.md for the formulas."""
+
+    density_ratio_minus_one: float       # s - 1 = rho_p/rho_f - 1
+    particle_volume: float               # m^3
+    particle_mass: float                 # kg
+    settling_velocity: float             # m/s, isolated sphere, hindered Dallavalle drag at phi = 0
+    mobile_particles: int                # layers * packing * Lx * Ly * d / V_p
+    solid_volume_per_area: float         # m: layers * d * packing
+    max_pressure: float                  # Pa: P_max = (rho_p - rho_f) g cos(a) packing layers d
+    rigid_stiffness: float               # N/m: rigidity * P_max * d
+    stiffness: float                     # N/m: the one used (given or rigid rule)
+    contact_duration: float              # s: t_c = pi sqrt(m_eff / k_n), m_eff = m/2
+    dem_time_step: float                 # s
+    fluid_height: float                  # m: h
+    water_depth: float                   # m
+    shear_velocity: float                # m/s, sqrt(g H sin a)
+    shields_estimate: float              # rho_f g H sin a / ((rho_p - rho_f) g d)
+    suspension_number: float             # w_s / u*
+    mean_velocity_estimate: float        # m/s, rough-wall log law, k_s = d
+    reynolds: float                      # U H / nu
+    particle_reynolds: float             # U d / nu
+    froude: float                        # U / sqrt(g H)
+
+    @classmethod
+    def of(cls, case: Case) -> "DerivedNumbers":
+        p, f, c = case.particles, case.fluid, case.channel
+        d = p.diameter
+        volume = math.pi * d**3 / 6.0
+        mass = p.density * volume
+        lx, ly = case.cell_size
+        n_mobile = int(round(c.mobile_layers * c.bed_packing * lx * ly * d / volume))
+        p_max = (p.density - f.density) * GRAVITY * math.cos(c.slope) * c.bed_packing * c.mobile_layers * d
+        k_rigid = p.rigidity * p_max * d
+        k_n = p.stiffness if p.stiffness is not None else k_rigid
+        t_c = math.pi * math.sqrt(0.5 * mass / k_n)
+        depth = c.water_depth * d
+        u_star = float(shear_velocity(depth, c.slope))
+        w_s = float(settling_velocity(d, p.density, f.density, f.viscosity, GRAVITY, case.drag_law))
+        # depth-averaged rough log law u/u* = ln(z/z0)/kappa with z0 = k_s/30, k_s = d
+        u_mean = u_star / f.kappa * (math.log(depth / (d / 30.0)) - 1.0)
+        return cls(
+            density_ratio_minus_one=p.density / f.density - 1.0,
+            particle_volume=volume, particle_mass=mass, settling_velocity=w_s,
+            mobile_particles=n_mobile, solid_volume_per_area=c.mobile_layers * d * c.bed_packing,
+            max_pressure=p_max, rigid_stiffness=k_rigid, stiffness=k_n, contact_duration=t_c,
+            dem_time_step=p.time_step_fraction * t_c, fluid_height=case.free_surface, water_depth=depth,
+            shear_velocity=u_star,
+            shields_estimate=f.density * depth * math.sin(c.slope) / ((p.density - f.density) * d),
+            suspension_number=float(suspension_number(w_s, u_star)), mean_velocity_estimate=u_mean,
+            reynolds=u_mean * depth / f.viscosity, particle_reynolds=u_mean * d / f.viscosity,
+            froude=u_mean / math.sqrt(GRAVITY * depth),
+        )
+
+    def rows(self) -> list[tuple[str, str, str]]:
+        """(name, value, unit) rows for display."""
+        return [
+            ("s - 1", f"{self.density_ratio_minus_one:.4g}", "-"),
+            ("particle volume", f"{self.particle_volume:.4g}", "m3"),
+            ("particle mass", f"{self.particle_mass:.4g}", "kg"),
+            ("settling velocity w_s", f"{self.settling_velocity:.4g}", "m/s"),
+            ("mobile particles", f"{self.mobile_particles}", "-"),
+            ("solid volume per area", f"{self.solid_volume_per_area:.4g}", "m"),
+            ("P_max (bed bottom)", f"{self.max_pressure:.4g}", "Pa"),
+            ("k_n rigid-grain rule", f"{self.rigid_stiffness:.4g}", "N/m"),
+            ("k_n used", f"{self.stiffness:.4g}", "N/m"),
+            ("contact duration t_c", f"{self.contact_duration:.4g}", "s"),
+            ("DEM time step", f"{self.dem_time_step:.4g}", "s"),
+            ("free surface h", f"{self.fluid_height:.4g}", "m"),
+            ("water depth H", f"{self.water_depth:.4g}", "m"),
+            ("shear velocity u* (depth-slope)", f"{self.shear_velocity:.4g}", "m/s"),
+            ("Shields estimate (depth-slope)", f"{self.shields_estimate:.4g}", "-"),
+            ("suspension number w_s/u*", f"{self.suspension_number:.4g}", "-"),
+            ("mean velocity U (log law, k_s = d)", f"{self.mean_velocity_estimate:.4g}", "m/s"),
+            ("Reynolds U H / nu", f"{self.reynolds:.4g}", "-"),
+            ("particle Reynolds U d / nu", f"{self.particle_reynolds:.4g}", "-"),
+            ("Froude U / sqrt(g H)", f"{self.froude:.4g}", "-"),
+        ]
