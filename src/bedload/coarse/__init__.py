@@ -1,1 +1,51 @@
-"""bedload.coarse"""
+"""bedload.coarse: coarse-graining of DEM particles into wall-normal profiles.
+
+- :mod:`bedload.coarse.slices`   slice grid, exact sliced sphere volumes, phi, solid averages, force density
+- :mod:`bedload.coarse.stress`   kinetic and contact (line-integral) stress tensor, basal traction
+- :mod:`bedload.coarse.timeavg`  time means with block-averaging standard errors, checkpointable
+
+Formulas, sign conventions and references: docs/coarse.md.
+"""
+
+from .slices import (
+    SliceGrid,
+    SlicedVolumes,
+    force_density,
+    slice_volume_of_sphere,
+    sliced_volumes,
+    solid_average,
+    sphere_volume_below,
+    volume_fraction,
+)
+from .stress import (
+    ContactStress,
+    contact_stress,
+    kinetic_stress,
+    line_fractions,
+    orient_fixed_contacts,
+    pressure,
+    shear_stress,
+)
+from .timeavg import BlockAverager, block_average, blocking_levels, choose_block_length
+
+__all__ = [
+    "SliceGrid",
+    "SlicedVolumes",
+    "sphere_volume_below",
+    "slice_volume_of_sphere",
+    "sliced_volumes",
+    "volume_fraction",
+    "solid_average",
+    "force_density",
+    "ContactStress",
+    "kinetic_stress",
+    "contact_stress",
+    "line_fractions",
+    "orient_fixed_contacts",
+    "pressure",
+    "shear_stress",
+    "BlockAverager",
+    "block_average",
+    "blocking_levels",
+    "choose_block_length",
+]
