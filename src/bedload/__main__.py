@@ -1,0 +1,3 @@
+from bedload.cli import run
+
+run()

@@ -1,0 +1,81 @@
+"""The ``bedload`` command line. Every command refuses bad input with one line on stderr and exit status 2."""
+
+from __future__ import annotations
+
+import functools
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from bedload import __version__
+from bedload.errors import ConvergenceError, InputError, SimulationError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Turbulent bedload transport from the grain scale up (bedload " + __version__ + ").")
+console = Console()
+err_console = Console(stderr=True)
+
+
+def user_errors(func):
+    """Turn InputError into one stderr line and exit 2; solver failures into one line and exit 1."""
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        try:
+            return func(*args, **kwargs)
+        except InputError as error:
+            err_console.print(f"error: {error}", markup=False, highlight=False, soft_wrap=True)
+            raise typer.Exit(2)
+        except (ConvergenceError, SimulationError) as error:
+            err_console.print(f"failed: {error}", markup=False, highlight=False, soft_wrap=True)
+            raise typer.Exit(1)
+    return wrapper
+
+
+def _version(value: bool):
+    if value:
+        console.print(f"bedload {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                      help="Print the version and exit.")):
+    """Turbulent bedload transport: DEM + 1D fluid (EL), mu(I) continuum (EE), analysis and campaigns."""
+
+
+@app.command()
+@user_errors
+def validate(case_file: Path = typer.Argument(..., help="Case file (TOML).")):
+    """Check a case file and print the resolved case with its derived numbers."""
+    from bedload.case import load_case
+
+    case = load_case(case_file)
+    console.print(f"[bold]{case.name}[/bold]: {case.description}")
+    console.print(case.to_toml(), markup=False, highlight=False)
+    table = Table(title="derived numbers")
+    for column in ("quantity", "value", "unit"):
+        table.add_column(column)
+    for row in case.derived().rows():
+        table.add_row(*row)
+    console.print(table)
+
+
+@app.command()
+@user_errors
+def demo(out: Path = typer.Option(Path("out/demo"), "--out", help="Output directory.")):
+    """Run the main job end to end on the embedded demo case and print where the outputs are."""
+    from bedload.demo import run_demo
+
+    run_demo(out, console)
+
+
+def run() -> None:  # pragma: no cover - entry point for python -m bedload
+    app(prog_name="bedload")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(run())

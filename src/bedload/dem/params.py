@@ -1,0 +1,168 @@
+"""DEM parameters and the closed-form numbers of the linear spring-dashpot contact.
+
+Everything is SI. The contact law is the linear spring-dashpot of Schwager & Pöschel (2007) *with a
+non-tensile normal force*: a binary collision ends when the normal force returns to zero, which happens
+before the overlap returns to zero. With the damping rate ``beta = c_n / (2 m_eff)``, the undamped
+frequency ``omega_0 = sqrt(k_n / m_eff)`` and ``omega = sqrt(omega_0^2 - beta^2)``, the overlap during the
+contact is ``delta(t) = v0/omega exp(-beta t) sin(omega t)`` and the force vanishes at
+
+    t_c = (pi - 2 arctan(beta/omega)) / omega,
+
+where the rebound speed is exactly ``v0 exp(-beta t_c)``, so
+
+    e_n = exp(-(beta/omega) (pi - 2 arctan(beta/omega))).
+
+The classical ``ln e = -pi beta/omega`` belongs to a contact that ends at zero overlap (with a tensile
+force at the end); it would give a measured restitution above the requested one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from bedload.errors import InputError
+
+#: lowest normal restitution an underdamped contact can give: e -> exp(-2) as beta/omega -> infinity
+MIN_RESTITUTION = math.exp(-2.0)
+
+
+def _restitution_of_ratio(x: float) -> float:
+    """Normal restitution for the ratio ``x = beta/omega`` (non-tensile linear dashpot)."""
+    return math.exp(-x * (math.pi - 2.0 * math.atan(x)))
+
+
+def damping_ratio(restitution: float) -> float:
+    """Ratio ``beta/omega`` (dimensionless) of the dashpot that gives the normal restitution ``restitution``."""
+    if not MIN_RESTITUTION < restitution <= 1.0:
+        raise InputError(f"restitution must be in ({MIN_RESTITUTION:.4f}, 1], got {restitution}")
+    if restitution == 1.0:
+        return 0.0
+    target = -math.log(restitution)
+    # x (pi - 2 atan x) grows monotonically from 0 to 2 as x goes from 0 to infinity
+    return brentq(lambda x: x * (math.pi - 2.0 * math.atan(x)) - target, 0.0, 1e8, xtol=1e-15, rtol=1e-15)
+
+
+def damping_coefficient(m_eff: float, stiffness_n: float, restitution: float) -> float:
+    """Normal dashpot coefficient c_n (kg/s) giving the restitution ``restitution`` for the effective mass
+    ``m_eff`` (kg) and the normal stiffness ``stiffness_n`` (N/m)."""
+    x = damping_ratio(restitution)
+    omega0 = math.sqrt(stiffness_n / m_eff)
+    beta = x * omega0 / math.sqrt(1.0 + x * x)
+    return 2.0 * m_eff * beta
+
+
+def damping_factor(restitution: float) -> float:
+    """``zeta = beta/omega_0`` such that ``c_n = 2 zeta sqrt(m_eff k_n)`` (dimensionless)."""
+    x = damping_ratio(restitution)
+    return x / math.sqrt(1.0 + x * x)
+
+
+def contact_duration(m_eff: float, stiffness_n: float, restitution: float = 1.0) -> float:
+    """Duration (s) of a binary collision with effective mass ``m_eff`` (kg), stiffness ``stiffness_n``
+    (N/m) and normal restitution ``restitution``; for ``restitution=1`` it is ``pi sqrt(m_eff/k_n)``, the
+    reference the time step is a fraction of."""
+    x = damping_ratio(restitution)
+    omega0 = math.sqrt(stiffness_n / m_eff)
+    omega = omega0 / math.sqrt(1.0 + x * x)
+    return (math.pi - 2.0 * math.atan(x)) / omega
+
+
+def tilted_gravity(slope: float, g: float = 9.81) -> tuple[float, float, float]:
+    """Gravity (m/s^2) in the frame of a cell tilted by ``slope`` (rad): x down the slope, z wall-normal."""
+    return (g * math.sin(slope), 0.0, -g * math.cos(slope))
+
+
+def sphere_mass(diameter: float, density: float) -> float:
+    """Mass (kg) of a sphere of diameter ``diameter`` (m) and density ``density`` (kg/m^3)."""
+    return density * math.pi * diameter**3 / 6.0
+
+
+@dataclass(frozen=True)
+class DemParams:
+    """Validated parameters of the DEM engine (SI units).
+
+    ``time_step=None`` means ``step_fraction * pi sqrt(m_eff/k_n)`` with ``m_eff = m/2`` (two equal
+    spheres); ``skin=None`` means ``0.1 * diameter``. ``dtype`` is ``"float64"`` (default) or
+    ``"float32"``. ``max_neighbors`` bounds the Verlet list of one particle (a run that overflows it
+    raises :class:`~bedload.errors.SimulationError`).
+    """
+
+    diameter: float
+    density: float
+    restitution: float
+    friction: float
+    stiffness_n: float
+    time_step: float | None
+    gravity: tuple[float, float, float]
+    cell_x: float
+    cell_y: float
+    skin: float | None = None
+    dtype: str = "float64"
+    step_fraction: float = 0.1
+    max_neighbors: int = 24
+
+    def __post_init__(self):
+        def positive(name):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise InputError(f"{name} must be a positive finite number, got {value!r}")
+
+        for name in ("diameter", "density", "stiffness_n", "cell_x", "cell_y"):
+            positive(name)
+        damping_ratio(self.restitution)
+        if not 0.0 <= self.friction <= 10.0:
+            raise InputError(f"friction must be in [0, 10], got {self.friction}")
+        if not 0.0 < self.step_fraction <= 0.5:
+            raise InputError(f"step_fraction must be in (0, 0.5], got {self.step_fraction}")
+        gravity = tuple(float(g) for g in self.gravity)
+        if len(gravity) != 3 or not all(math.isfinite(g) for g in gravity):
+            raise InputError(f"gravity must be three finite numbers (m/s^2), got {self.gravity!r}")
+        object.__setattr__(self, "gravity", gravity)
+        if self.skin is None:
+            object.__setattr__(self, "skin", 0.1 * self.diameter)
+        if not 0.0 < self.skin <= self.diameter:
+            raise InputError(f"skin must be in (0, diameter] (m), got {self.skin}")
+        if self.time_step is None:
+            object.__setattr__(self, "time_step", self.step_fraction * self.reference_duration)
+        positive("time_step")
+        if self.time_step > 0.5 * self.reference_duration:
+            raise InputError(
+                f"time_step must be in (0, {0.5 * self.reference_duration:.3e}] s (half the contact duration), "
+                f"got {self.time_step}"
+            )
+        if self.dtype not in ("float64", "float32"):
+            raise InputError(f"dtype must be 'float64' or 'float32', got {self.dtype!r}")
+        if not (isinstance(self.max_neighbors, int) and 4 <= self.max_neighbors <= 256):
+            raise InputError(f"max_neighbors must be an integer in [4, 256], got {self.max_neighbors!r}")
+        min_cell = 3.0 * (self.diameter + self.skin)
+        if min(self.cell_x, self.cell_y) < min_cell:
+            raise InputError(f"cell_x and cell_y must be at least 3 (diameter + skin) = {min_cell:.4g} m")
+
+    @property
+    def mass(self) -> float:
+        """Mass of one grain (kg)."""
+        return sphere_mass(self.diameter, self.density)
+
+    @property
+    def reference_duration(self) -> float:
+        """Undamped binary contact duration ``pi sqrt(m_eff/k_n)``, ``m_eff = m/2`` (s)."""
+        return contact_duration(0.5 * self.mass, self.stiffness_n)
+
+    @property
+    def stiffness_t(self) -> float:
+        """Tangential stiffness k_t = k_n / 2 (N/m)."""
+        return 0.5 * self.stiffness_n
+
+    @property
+    def damping_factor(self) -> float:
+        """``zeta`` with ``c_n = 2 zeta sqrt(m_eff k_n)`` (dimensionless)."""
+        return damping_factor(self.restitution)
+
+    @property
+    def gravity_vector(self) -> np.ndarray:
+        """Gravity as a numpy vector (m/s^2)."""
+        return np.asarray(self.gravity, dtype=float)
