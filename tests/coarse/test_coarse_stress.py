@@ -293,3 +293,12 @@ def test_horizontal_branch_goes_to_its_slice_and_outside_part_dropped():
     fr = np.concatenate([p[2] for p in parts])
     np.testing.assert_array_equal(ks, [1, 2, 3])
     np.testing.assert_allclose(fr, [0.25, 0.5, 0.25], rtol=1e-12)
+
+
+def test_empty_inputs_give_zero_profiles():
+    g = SliceGrid(z0=0.0, dz=0.001, n=10, cell_x=1.0, cell_y=1.0)
+    w = sliced_volumes(g, np.zeros(0), R)
+    assert volume_fraction(w).shape == (10,) and not volume_fraction(w).any()
+    assert kinetic_stress(g, np.zeros(0), R, M, np.zeros((0, 3))).shape == (10, 3, 3)
+    cs = contact_stress(g, np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), fixed=np.zeros(0, bool))
+    assert cs.sigma.shape == (10, 3, 3) and not cs.sigma.any() and not cs.basal_traction.any()

@@ -199,7 +199,7 @@ class SlicedVolumes:
             return np.bincount(idx, weights=w.ravel(), minlength=n)
         vals = np.asarray(values, dtype=float)
         tail = vals.shape[1:]
-        flat = vals.reshape(vals.shape[0], -1)
+        flat = vals.reshape(vals.shape[0], int(np.prod(tail, dtype=np.int64)))
         out = np.empty((n, flat.shape[1]))
         for c in range(flat.shape[1]):
             out[:, c] = np.bincount(idx, weights=(w * flat[:, c : c + 1]).ravel(), minlength=n)
