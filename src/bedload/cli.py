@@ -73,6 +73,42 @@ def demo(out: Path = typer.Option(Path("out/demo"), "--out", help="Output direct
     run_demo(out, console)
 
 
+@app.command("run")
+@user_errors
+def run_command(
+    case_file: Optional[Path] = typer.Argument(None, help="Case file (TOML); optional with --resume."),
+    out: Path = typer.Option(..., "--out", help="Run directory (created)."),
+    device: str = typer.Option("cpu", "--device", help="cpu or cuda."),
+    resume: bool = typer.Option(False, "--resume", help="Continue the run in --out from its checkpoint."),
+    duration: Optional[float] = typer.Option(None, "--duration", min=0.0,
+                                             help="Averaging duration after steady state (s); overrides the case."),
+    until: Optional[float] = typer.Option(None, "--until", min=0.0,
+                                          help="Stop (with a checkpoint) at this simulated time (s)."),
+):
+    """Run the coupled DEM-fluid (Euler-Lagrange) simulation of a case."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from bedload.coupling.run import run_case
+
+    if device not in ("cpu", "cuda"):
+        raise InputError(f"--device: must be cpu or cuda (got {device!r})")
+    columns = [TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[sim]}"),
+               TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn()]
+    with Progress(*columns, console=err_console, transient=False) as bar:
+        task = bar.add_task("run", total=None, sim="")
+
+        def progress(t, t_end, qs_star, theta, phase):
+            bar.update(task, completed=t, total=t_end, description=phase,
+                       sim=f"t = {t:7.2f} / {t_end:.1f} s  Qs* = {qs_star:.3g}  theta = {theta:.3f}")
+
+        sim, written = run_case(case_file, out, device=device, resume=resume, averaging_duration=duration,
+                                until=until, progress=progress, echo=lambda line: bar.console.print(line, markup=False))
+    for name, path in written.items():
+        console.print(f"  {name:<12} {path}")
+    if sim.phase != "done":
+        console.print(f"stopped at t = {sim.time:.2f} s; continue with: bedload run --out {out} --resume")
+
+
 def run() -> None:  # pragma: no cover - entry point for python -m bedload
     app(prog_name="bedload")
 

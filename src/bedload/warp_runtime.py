@@ -27,7 +27,10 @@ def init_warp():
         path = kernel_cache_dir()
         path.mkdir(parents=True, exist_ok=True)
         wp.config.kernel_cache_dir = str(path)
-        wp.config.quiet = True
+        # Warp's banner, per-module load lines and the "no CUDA driver" warning on CPU-only machines are
+        # noise for users; BEDLOAD_WARP_LOG=info|warning brings them back.
+        level = {"debug": wp.LOG_DEBUG, "info": wp.LOG_INFO, "warning": wp.LOG_WARNING, "error": wp.LOG_ERROR}
+        wp.config.log_level = level.get(os.environ.get("BEDLOAD_WARP_LOG", "error").lower(), wp.LOG_ERROR)
         wp.init()
         _initialised = True
     return wp

@@ -1,0 +1,74 @@
+"""Particle -> profile averaging used by the coupling (slices of the case, exact sliced volumes) and the
+conservative transfer between the averaging slices and the fluid nodes."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import sparse
+
+from bedload.coarse import SliceGrid, force_density, sliced_volumes, solid_average, volume_fraction
+
+
+def slice_fluid_overlap(grid: SliceGrid, z_nodes: np.ndarray) -> sparse.csr_matrix:
+    """Overlap lengths (m) between the fluid control volumes and the slices, shape (n_nodes, n_slices).
+
+    The control volume of node j is [z_{j-1/2}, z_{j+1/2}] (node n: up to h); the no-slip node 0 has none and
+    the interval [0, z_{1/2}] is lumped into node 1, so that integrals are transferred exactly.
+    """
+    faces = 0.5 * (z_nodes[1:] + z_nodes[:-1])
+    low = np.concatenate(([z_nodes[0]], [z_nodes[0]], faces[1:]))
+    high = np.concatenate(([z_nodes[0]], faces[1:], [z_nodes[-1]]))
+    edges = grid.edges
+    rows, cols, vals = [], [], []
+    for j in range(1, z_nodes.size):
+        k0 = max(int(np.floor((low[j] - grid.z0) / grid.dz)), 0)
+        k1 = min(int(np.ceil((high[j] - grid.z0) / grid.dz)), grid.n)
+        for k in range(k0, k1):
+            overlap = min(high[j], edges[k + 1]) - max(low[j], edges[k])
+            if overlap > 0:
+                rows.append(j)
+                cols.append(k)
+                vals.append(overlap)
+    return sparse.csr_matrix((vals, (rows, cols)), shape=(z_nodes.size, grid.n))
+
+
+class ProfileTransfer:
+    """Moves slice profiles onto the fluid nodes: densities conservatively, volume fractions as averages."""
+
+    def __init__(self, grid: SliceGrid, z_nodes: np.ndarray):
+        self.grid = grid
+        self.overlap = slice_fluid_overlap(grid, z_nodes)
+        self.lengths = np.asarray(self.overlap.sum(axis=1)).ravel()
+        widths = np.diff(np.concatenate(([0.0], 0.5 * (z_nodes[1:] + z_nodes[:-1]), [z_nodes[-1]])))
+        widths[0] = 0.0
+        self.widths = widths
+
+    def density(self, slice_values: np.ndarray) -> np.ndarray:
+        """Nodal values f_j with sum_j f_j w_j = sum_k f_k dz (w_j the node's control width)."""
+        out = np.zeros(self.widths.size)
+        integral = self.overlap @ slice_values
+        out[1:] = integral[1:] / self.widths[1:]
+        out[0] = out[1]
+        return out
+
+    def average(self, slice_values: np.ndarray) -> np.ndarray:
+        """Length-weighted mean of the slices covering each node's interval (node 0 takes node 1's)."""
+        out = np.zeros(self.widths.size)
+        integral = self.overlap @ slice_values
+        out[1:] = integral[1:] / self.lengths[1:]
+        out[0] = out[1]
+        return out
+
+
+def particle_profiles(grid: SliceGrid, z, radii, velocities, drag_x=None, drag_coefficient=None):
+    """phi, <v>^s (3 components) and, when given, the drag density and the drag coupling coefficient beta
+    (sum of per-grain linear coefficients per unit volume) on the slices.
+
+    Returns (weights, dict) where weights are the exact sliced volumes (reused by the stress sampling).
+    """
+    weights = sliced_volumes(grid, z, radii)
+    profiles = {"phi": volume_fraction(weights), "v": solid_average(weights, velocities, fill_value=0.0)}
+    if drag_x is not None:
+        profiles["drag_density"] = force_density(weights, drag_x)
+        profiles["beta"] = force_density(weights, drag_coefficient)
+    return weights, profiles

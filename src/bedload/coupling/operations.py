@@ -1,0 +1,200 @@
+"""The operations a coupled run schedules (see :mod:`bedload.coupling.schedule`)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from bedload.coarse import BlockAverager, contact_stress, kinetic_stress
+from bedload.coupling.schedule import Operation, Periodic, periods_in
+from bedload.errors import SimulationError
+
+
+class TimeSeries(Operation):
+    """Qs, Qs* and the Shields number (max R_xz) after every fluid period."""
+
+    trigger = Periodic(1)
+
+    def act(self, sim):
+        qs, qs_star = sim.transport_scalars(sim.last["phi"], sim.last["vx_p"])
+        sim.series["time"].append(sim.time)
+        sim.series["qs"].append(qs)
+        sim.series["qs_star"].append(qs_star)
+        sim.series["shields"].append(sim.shields_number())
+
+
+class SteadyState(Operation):
+    """Starts the averaging once Qs* and theta have stopped drifting.
+
+    Criterion (checked every sample period): over the last two windows of ``window`` seconds, the means of
+    Qs* and of theta differ by less than ``tolerance`` times the later mean (Qs* floored at ``qs_floor`` so a
+    bed at rest counts as steady) plus twice the combined standard error of the two means (block
+    averaging). After ``max_spinup_duration`` the averaging starts anyway and the run is flagged not steady.
+    """
+
+    def __init__(self, sim, window: float = 2.0, tolerance: float = 0.05, qs_floor: float = 1e-3):
+        n = sim.case.numerics
+        self.trigger = Periodic(periods_in(n.sample_period, n.fluid_period))
+        self.window = periods_in(window, n.fluid_period)
+        self.tolerance = tolerance
+        self.qs_floor = qs_floor
+        self.max_periods = periods_in(n.max_spinup_duration, n.fluid_period)
+
+    def drifting(self, series: np.ndarray, floor: float) -> bool:
+        from bedload.coarse import block_average
+
+        w = self.window
+        earlier, later = series[-2 * w:-w], series[-w:]
+        block = max(1, w // 10)
+        m1, e1 = block_average(earlier, block)
+        m2, e2 = block_average(later, block)
+        allowed = self.tolerance * max(abs(m2), floor) + 2.0 * math.hypot(e1, e2)
+        return abs(m2 - m1) > allowed
+
+    def act(self, sim):
+        if sim.phase != "spinup":
+            return
+        steady = False
+        if len(sim.series["time"]) >= 2 * self.window:
+            qs = np.asarray(sim.series["qs_star"])
+            theta = np.asarray(sim.series["shields"])
+            steady = not (self.drifting(qs, self.qs_floor) or self.drifting(theta, 1e-3))
+        if steady or sim.period >= self.max_periods:
+            sim.phase = "averaging"
+            sim.averaging_start = sim.period
+            sim.steady_reached = steady
+            sim.log(f"t = {sim.time:.2f} s: " + ("steady state reached" if steady else
+                    "max_spinup_duration reached without a steady state") + "; averaging starts")
+
+
+class ProfileSampler(Operation):
+    """Samples the depth profiles every sample period during the averaging and time-averages them
+    (block averaging for the standard errors); ends the run when the averaging duration is complete."""
+
+    def __init__(self, sim, block_duration: float = 2.0):
+        n = sim.case.numerics
+        every = periods_in(n.sample_period, n.fluid_period)
+        self.trigger = Periodic(every)
+        self.averager = BlockAverager(max(1, int(round(block_duration / n.sample_period))))
+
+    def sample(self, sim) -> dict[str, np.ndarray]:
+        last = sim.last
+        grid = sim.grid
+        centres = grid.centres
+        fluid = sim.fluid
+        z_faces = fluid.z_faces
+        pos, vel, radii = last["positions"], last["velocities"], last["radii"]
+        masses = sim.system_masses
+        sigma_kin = kinetic_stress(grid, pos[:, 2], radii, masses, vel)
+        c = sim.system.contacts()  # i mobile; force on i by j; branch from i to j
+        con = contact_stress(grid, pos[c.i, 2], c.branch, -c.force, fixed=sim.system_fixed[c.j],
+                             contact_offset=c.contact_point - pos[c.i])
+        qs, qs_star = sim.transport_scalars(last["phi"], last["vx_p"])
+        return {
+            "phi": last["phi"],
+            "vx_p": last["vx_p"],
+            "vx_f": fluid.interpolate(centres),
+            "drag_density": last["drag_density"],
+            "reynolds_stress": np.interp(centres, z_faces, last["reynolds_stress_faces"]),
+            "viscous_stress": np.interp(centres, z_faces, last["viscous_stress_faces"]),
+            "sigma_kin": sigma_kin,
+            "sigma_con": con.sigma,
+            "basal_traction": con.basal_traction,
+            "qs": np.array(qs),
+            "qs_star": np.array(qs_star),
+            "shields": np.array(sim.shields_number()),
+        }
+
+    def act(self, sim):
+        if sim.phase != "averaging" or sim.period <= sim.averaging_start:
+            return
+        self.averager.add(self.sample(sim))
+        if sim.period >= sim.averaging_start + sim.averaging_periods:
+            sim.phase = "done"
+
+
+class HealthCheck(Operation):
+    """Stops the run on NaN or an overlap above ``max_overlap`` d, after saving the state."""
+
+    trigger = Periodic(1)
+
+    def __init__(self, max_overlap: float = 0.05):
+        self.max_overlap = max_overlap
+
+    def act(self, sim):
+        pos, vel = sim.last["positions"], sim.last["velocities"]
+        bad = ~(np.isfinite(pos).all(axis=1) & np.isfinite(vel).all(axis=1))
+        problem = None
+        if bad.any():
+            p = int(np.flatnonzero(bad)[0])
+            problem = f"non-finite position or velocity of particle {p}"
+        else:
+            c = sim.system.contacts()
+            if c.i.size:
+                overlap = c.overlap / sim.case.d
+                worst = int(np.argmax(overlap))
+                if overlap[worst] > self.max_overlap:
+                    problem = (f"overlap {overlap[worst]:.3f} d between particles {int(c.i[worst])} and "
+                               f"{int(c.j[worst])} exceeds {self.max_overlap} d")
+        if problem:
+            step = sim.period * sim.steps_per_period
+            path = sim.save_checkpoint(failed=True)
+            raise SimulationError(f"step {step} (t = {sim.time:.3f} s): {problem}; state saved to {path}")
+
+
+class Checkpointer(Operation):
+    """Writes the complete state atomically every checkpoint period and when the run stops."""
+
+    def __init__(self, sim):
+        n = sim.case.numerics
+        self.trigger = Periodic(periods_in(n.checkpoint_period, n.fluid_period))
+
+    def act(self, sim):
+        sim.save_checkpoint()
+
+    def finish(self, sim):
+        sim.save_checkpoint()
+
+
+class VTKWriter(Operation):
+    """Particle snapshots for ParaView (``RUN/vtk/particles_NNNNNN.vtu``)."""
+
+    def __init__(self, sim, directory: Path):
+        n = sim.case.numerics
+        self.trigger = Periodic(periods_in(sim.case.output.vtk_period, n.fluid_period))
+        self.directory = Path(directory)
+
+    def act(self, sim):
+        from bedload.io.vtk import write_particles
+
+        last = sim.last
+        write_particles(self.directory / f"particles_{sim.period:07d}", last["positions"], last["velocities"],
+                        last["radii"], sim.system_fixed)
+
+
+class LogLine(Operation):
+    """One line in the run log every log period."""
+
+    def __init__(self, sim):
+        n = sim.case.numerics
+        self.trigger = Periodic(periods_in(sim.case.output.log_period, n.fluid_period))
+
+    def act(self, sim):
+        s = sim.series
+        sim.log(f"t = {sim.time:8.2f} s  phase {sim.phase:<9}  Qs* = {s['qs_star'][-1]:.4g}  "
+                f"theta = {s['shields'][-1]:.4g}  wall/sim = {sim.wall_time / max(sim.time, 1e-12):.2f}")
+
+
+class Progress(Operation):
+    """Updates a progress callback with the simulated time, Qs* and theta (a rich bar in the CLI)."""
+
+    def __init__(self, sim, callback, every: float = 0.1):
+        self.trigger = Periodic(periods_in(every, sim.case.numerics.fluid_period))
+        self.callback = callback
+
+    def act(self, sim):
+        s = sim.series
+        self.callback(sim.time, sim.total_periods_estimate * sim.case.numerics.fluid_period,
+                      s["qs_star"][-1], s["shields"][-1], sim.phase)

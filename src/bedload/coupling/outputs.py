@@ -1,0 +1,72 @@
+"""Datasets written by a coupled run: ``profiles.nc`` (time-averaged, with standard errors) and
+``timeseries.nc``. Every variable carries ``units`` and ``long_name``; the resolved case and the code version
+are global attributes."""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+import bedload
+
+PROFILE_ATTRS = {
+    "phi": ("1", "solid volume fraction"),
+    "vx_p": ("m/s", "solid streamwise velocity <v_x>^s"),
+    "vx_f": ("m/s", "fluid streamwise velocity <u_x>^f"),
+    "drag_density": ("N/m3", "streamwise drag force density n<f_x> on the grains"),
+    "reynolds_stress": ("Pa", "Reynolds shear stress R_xz"),
+    "viscous_stress": ("Pa", "viscous shear stress S_xz"),
+    "sigma_kin": ("Pa", "kinetic granular stress -(1/V) sum m v'_i v'_j"),
+    "sigma_con": ("Pa", "contact granular stress -(1/V) sum f_i b_j (line integral)"),
+    "basal_traction": ("Pa", "force per unit area of the mobile grains on the fixed bottom"),
+    "qs": ("m2/s", "volumetric transport rate per unit width Qs = int phi <v_x> dz"),
+    "qs_star": ("1", "Einstein number Qs / (d sqrt((rho_p/rho_f - 1) g d))"),
+    "shields": ("1", "Shields number max(R_xz) / ((rho_p - rho_f) g d)"),
+}
+
+
+def _dims(name: str, value: np.ndarray) -> tuple[str, ...]:
+    if name in ("sigma_kin", "sigma_con"):
+        return ("z", "i", "j")
+    if name == "basal_traction":
+        return ("i",)
+    return ("z",) if value.ndim == 1 else ()
+
+
+def global_attrs(sim, **extra) -> dict:
+    return {"case": sim.case.to_toml(), "bedload_version": bedload.__version__, "case_name": sim.case.name,
+            "device": sim.device, **extra}
+
+
+def profiles_dataset(sim, mean: dict, stderr: dict, samples: int) -> xr.Dataset:
+    """Time-averaged profiles on the slice centres; ``NAME_stderr`` from block averaging."""
+    data = {}
+    for name, (units, long_name) in PROFILE_ATTRS.items():
+        if name not in mean:
+            continue
+        dims = _dims(name, np.asarray(mean[name]))
+        data[name] = (dims, np.asarray(mean[name]), {"units": units, "long_name": long_name})
+        data[name + "_stderr"] = (dims, np.asarray(stderr[name]),
+                                  {"units": units, "long_name": f"standard error of the time mean of {name} "
+                                   "(block averaging)"})
+    coords = {"z": ("z", sim.grid.centres, {"units": "m", "long_name": "height above the domain bottom"}),
+              "i": ("i", ["x", "y", "z"], {"long_name": "force component"}),
+              "j": ("j", ["x", "y", "z"], {"long_name": "branch-vector component"})}
+    n = sim.case.numerics
+    return xr.Dataset(data, coords=coords, attrs=global_attrs(
+        sim, title="time-averaged depth profiles (Euler-Lagrange)", samples=samples,
+        sample_period=n.sample_period, averaging_start=sim.averaging_start * n.fluid_period,
+        averaging_duration=samples * n.sample_period, steady_state_reached=int(sim.steady_reached),
+        wall_seconds_per_simulated_second=sim.wall_time / max(sim.time, 1e-12),
+        slice_thickness=sim.grid.dz, free_surface=sim.fluid.height, bed_top=sim.case.bed_top))
+
+
+def timeseries_dataset(sim) -> xr.Dataset:
+    s = sim.series
+    data = {name: ("time", np.asarray(s[name]), {"units": PROFILE_ATTRS[name][0],
+                                                  "long_name": PROFILE_ATTRS[name][1]})
+            for name in ("qs", "qs_star", "shields")}
+    coords = {"time": ("time", np.asarray(s["time"]), {"units": "s", "long_name": "simulated time"})}
+    start = -1.0 if sim.averaging_start is None else sim.averaging_start * sim.case.numerics.fluid_period
+    return xr.Dataset(data, coords=coords, attrs=global_attrs(sim, title="time series (Euler-Lagrange)",
+                                                              averaging_start=start))

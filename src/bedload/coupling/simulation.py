@@ -1,0 +1,322 @@
+"""The Euler-Lagrange bedload simulation: DEM grains coupled both ways with the 1D fluid column.
+
+Sequence (as in YADE's HydroForceEngine set-up): build the bed (fixed rough bottom + rain deposition), spin
+up the fluid over the still bed to its steady state, then run coupled. Each fluid period dt_f:
+
+1. the DEM advances dt_f / dt_DEM steps; at every step the grains get drag and buoyancy from the current
+   fluid profile (:mod:`bedload.coupling.fluid_forces`), which also accumulates the drag each grain felt;
+2. the operations scheduled for that period fire (:mod:`bedload.coupling.operations`): first the fluid
+   update (phi(z), the time-averaged drag density and the drag coefficient from the grains' exact sliced
+   volumes, one implicit fluid step), then time series, steady-state detection, profile sampling, checks,
+   checkpoints, VTK, log and progress.
+
+The drag density handed to the fluid is the time average of what the grains felt, written implicitly as
+beta (u - v_eff) with v_eff = u_old - D / beta: the fluid loses exactly D at the velocity the grains saw, and
+the beta (u_new - u_old) remainder is the implicit stabilisation of a stiff coupling.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bedload.case import Case
+from bedload.coarse import SliceGrid
+from bedload.coupling.averaging import ProfileTransfer, particle_profiles
+from bedload.coupling.fluid_forces import fluid_force_kernels
+from bedload.coupling.schedule import Operation
+from bedload.errors import InputError
+from bedload.fluid import FluidColumn
+from bedload.laws.drag import drag_speed_product
+from bedload.laws.transport import einstein_number
+from bedload.warp_runtime import init_warp
+
+wp = init_warp()
+
+PHASES = ("spinup", "averaging", "done")
+
+
+def dem_params(case: Case):
+    """The DEM parameters of a case (stiffness from the case or the rigid-grain rule)."""
+    from bedload.dem import DemParams
+
+    derived = case.derived()
+    lx, ly = case.cell_size
+    p = case.particles
+    return DemParams(diameter=p.diameter, density=p.density, restitution=p.restitution, friction=p.friction,
+                     stiffness_n=derived.stiffness, time_step=None, gravity=case.gravity_vector,
+                     cell_x=lx, cell_y=ly, step_fraction=p.time_step_fraction)
+
+
+class CoupledSimulation:
+    """A coupled run of one case. Build with :meth:`create` (new bed) or :meth:`from_checkpoint`."""
+
+    def __init__(self, case: Case, system, fluid: FluidColumn, device: str = "cpu"):
+        self.case = case
+        self.system = system
+        self.fluid = fluid
+        self.device = device
+        d = case.d
+        lx, ly = case.cell_size
+        self.grid = SliceGrid.from_bounds(0.0, fluid.height, case.numerics.slice_thickness * d, lx, ly)
+        self.transfer = ProfileTransfer(self.grid, fluid.z)
+        self.period = 0                          # completed fluid periods
+        self.phase = "spinup"
+        self.averaging_start = None              # period at which averaging began
+        self.steady_reached = False
+        self.averaging_periods = int(round(case.numerics.averaging_duration / case.numerics.fluid_period))
+        self.operations: list[Operation] = []
+        self.series: dict[str, list[float]] = {"time": [], "qs": [], "qs_star": [], "shields": []}
+        self.last: dict[str, np.ndarray] = {}    # profiles of the last fluid update (slices)
+        dt_f = case.numerics.fluid_period
+        self.steps_per_period = max(1, int(math.ceil(dt_f / system.params.time_step - 1e-9)))
+        self.wall_time = 0.0
+        self._setup_fluid_forces()
+
+    # --- construction --------------------------------------------------------------------------------
+    @classmethod
+    def create(cls, case: Case, device: str = "cpu", log=print) -> "CoupledSimulation":
+        """Deposit the bed, spin up the fluid over it and return a simulation ready to run."""
+        from bedload.dem import build_bed
+
+        params = dem_params(case)
+        n_mobile = case.derived().mobile_particles
+        log(f"building the bed: {n_mobile} mobile grains over a rough bottom (seed {case.numerics.seed})")
+        started = time.perf_counter()
+        info = build_bed(params, n_mobile, seed=case.numerics.seed, device=device)
+        system = info.system
+        log(f"bed deposited in {time.perf_counter() - started:.1f} s: packing {info.packing_fraction:.3f}, "
+            f"bed top {info.bed_top / case.d:.2f} d")
+        fluid = FluidColumn.from_case(case)
+        if fluid.height <= info.bed_top + case.d:
+            raise InputError(f"channel.water_depth: the free surface ({fluid.height:.4g} m) must lie above the "
+                             f"deposited bed ({info.bed_top:.4g} m)")
+        sim = cls(case, system, fluid, device)
+        sim.spin_up_fluid(log)
+        return sim
+
+    def spin_up_fluid(self, log=print) -> None:
+        """Steady fluid over the still bed: Picard on the grain drag coefficients (v = 0)."""
+        pos, vel, radii = self._particle_arrays()
+        f = self.case.fluid
+        law = self.case.drag_law
+        for _ in range(30):
+            u_p = self.fluid.interpolate(pos[:, 2])
+            phi_p = np.minimum(np.interp(pos[:, 2], self.fluid.z, self.fluid_phi_nodes()), 0.9)
+            k = 0.5 * f.density * math.pi * self.case.d**2 / 4 * drag_speed_product(np.abs(u_p), self.case.d,
+                                                                                   f.viscosity, phi_p, law)
+            _, prof = particle_profiles(self.grid, pos[:, 2], radii, vel, k * u_p, k)
+            phi = self.transfer.average(prof["phi"])
+            beta = self.transfer.density(prof["beta"])
+            u_before = self.fluid.u.copy()
+            self.fluid.steady(phi=phi, beta=beta, vp=0.0)
+            self._phi_nodes = phi
+            change = np.max(np.abs(self.fluid.u - u_before)) / max(np.max(np.abs(self.fluid.u)), 1e-12)
+            if change < 1e-8:
+                break
+        self._upload_fluid()
+        theta = self.fluid.shields_number(self.case.particles.density, self.case.d, phi)
+        log(f"fluid spun up over the still bed: surface velocity {self.fluid.u[-1]:.3f} m/s, "
+            f"Shields number {theta:.3f}")
+
+    # --- fluid forces on the grains -----------------------------------------------------------------
+    def _setup_fluid_forces(self):
+        s = self.system
+        self._real = wp.float64 if s.params.dtype == "float64" else wp.float32
+        self._kernels = fluid_force_kernels(self._real)
+        n = s.n
+        self._drag_x = wp.zeros(n, dtype=self._real, device=self.device)
+        self._drag_k = wp.zeros(n, dtype=self._real, device=self.device)
+        self._steps_accumulated = 0
+        self._phi_nodes = getattr(self, "_phi_nodes", np.zeros(self.fluid.z.size))
+        self._u_dev = wp.array(self.fluid.u, dtype=self._real, device=self.device)
+        self._phi_dev = wp.array(self._phi_nodes, dtype=self._real, device=self.device)
+        f = self.case.fluid
+        law = self.case.drag_law
+        d = self.case.d
+        g_cos = -self.case.gravity_vector[2]
+        real = self._real
+        z = self.fluid.z
+        dz = float(z[1] - z[0])
+        if not np.allclose(np.diff(z), dz, rtol=1e-9):
+            raise InputError("fluid grid: the coupled model needs uniform fluid cells")
+        args = [real(dz), int(z.size), real(f.density), real(f.viscosity), real(d), real(law.inertial),
+                real(law.viscous), real(law.hindrance_exponent), real(f.density * math.pi * d**3 / 6 * g_cos)]
+
+        def hook(system):
+            wp.launch(self._kernels.fluid_force, dim=system.n, device=self.device,
+                      inputs=[system.positions, system.velocities, self._u_dev, self._phi_dev, *args,
+                              system.external_force, self._drag_x, self._drag_k])
+        s.add_force_hook(hook)
+
+    def fluid_phi_nodes(self) -> np.ndarray:
+        return self._phi_nodes
+
+    def _upload_fluid(self):
+        self._u_dev.assign(wp.array(self.fluid.u, dtype=self._real, device=self.device))
+        self._phi_dev.assign(wp.array(self._phi_nodes, dtype=self._real, device=self.device))
+
+    def take_drag_averages(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per-grain drag (N) and drag coefficient (kg/s) averaged over the steps since the last call."""
+        steps = max(self._steps_accumulated, 1)
+        drag = self._drag_x.numpy().astype(float) / steps
+        coef = self._drag_k.numpy().astype(float) / steps
+        self._drag_x.zero_()
+        self._drag_k.zero_()
+        self._steps_accumulated = 0
+        return drag, coef
+
+    # --- state access ----------------------------------------------------------------------------------
+    def _particle_arrays(self):
+        pos = self.system.positions.numpy().astype(float)
+        vel = self.system.velocities.numpy().astype(float)
+        radii = self.system.radii.numpy().astype(float)
+        return pos, vel, radii
+
+    @property
+    def time(self) -> float:
+        """Simulated coupled time (s)."""
+        return self.period * self.case.numerics.fluid_period
+
+    def transport_scalars(self, phi, vx) -> tuple[float, float]:
+        """(Qs in m^2/s, Qs*) from slice profiles."""
+        qs = float(np.sum(phi * vx) * self.grid.dz)
+        p, f = self.case.particles, self.case.fluid
+        return qs, float(einstein_number(qs, p.diameter, p.density, f.density))
+
+    def fluid_update(self) -> None:
+        """Average the grains onto the slices, advance the fluid one period, hand u_f(z) back."""
+        pos, vel, radii = self._particle_arrays()
+        drag, coef = self.take_drag_averages()
+        weights, prof = particle_profiles(self.grid, pos[:, 2], radii, vel, drag, coef)
+        phi = self.transfer.average(prof["phi"])
+        beta = self.transfer.density(prof["beta"])
+        drag_nodes = self.transfer.density(prof["drag_density"])
+        u_old = self.fluid.u
+        v_eff = np.where(beta > 0, u_old - drag_nodes / np.where(beta > 0, beta, 1.0), 0.0)
+        state = self.fluid.step(self.case.numerics.fluid_period, phi=phi, beta=beta, vp=v_eff)
+        self._phi_nodes = phi
+        self._upload_fluid()
+        self.last = {"weights": weights, "positions": pos, "velocities": vel, "radii": radii,
+                     "phi": prof["phi"], "vx_p": prof["v"][:, 0], "drag_density": prof["drag_density"],
+                     "reynolds_stress_faces": state.reynolds_stress, "viscous_stress_faces": state.viscous_stress,
+                     "phi_nodes": phi}
+
+    def shields_number(self) -> float:
+        r = self.last["reynolds_stress_faces"]
+        p, f = self.case.particles, self.case.fluid
+        return float(np.max(r) / ((p.density - f.density) * 9.81 * p.diameter))
+
+    # --- running -----------------------------------------------------------------------------------------
+    def add(self, operation: Operation) -> Operation:
+        self.operations.append(operation)
+        return operation
+
+    @property
+    def total_periods_estimate(self) -> int:
+        """Periods to the end if steady state were reached when it is (or will at the latest) be."""
+        n = self.case.numerics
+        if self.averaging_start is not None:
+            return self.averaging_start + self.averaging_periods
+        return int(round(n.max_spinup_duration / n.fluid_period)) + self.averaging_periods
+
+    def run(self, until: float | None = None) -> None:
+        """Run until the averaging is complete, or until the simulated time ``until`` (s)."""
+        stop_period = None if until is None else int(round(until / self.case.numerics.fluid_period))
+        try:
+            while self.phase != "done" and (stop_period is None or self.period < stop_period):
+                started = time.perf_counter()
+                self.system.run(self.steps_per_period)
+                self._steps_accumulated += self.steps_per_period
+                self.period += 1
+                self.fluid_update()
+                for op in self.operations:
+                    if op.trigger(self.period):
+                        op.act(self)
+                self.wall_time += time.perf_counter() - started
+        finally:
+            for op in self.operations:
+                op.finish(self)
+
+    # --- checkpoints -----------------------------------------------------------------------------------
+    checkpoint_path: Path | None = None
+    log = staticmethod(print)
+
+    def state(self) -> dict[str, np.ndarray]:
+        """Everything needed to continue bit for bit (numpy arrays, keys prefixed by part)."""
+        out = {f"dem/{k}": np.asarray(v) for k, v in self.system.state().items()}
+        out["fluid/u"] = self.fluid.u.copy()
+        out["fluid/phi_nodes"] = self._phi_nodes.copy()
+        out["clock/period"] = np.array(self.period)
+        out["clock/phase"] = np.array(PHASES.index(self.phase))
+        out["clock/averaging_start"] = np.array(-1 if self.averaging_start is None else self.averaging_start)
+        out["clock/steady_reached"] = np.array(self.steady_reached)
+        out["clock/wall_time"] = np.array(self.wall_time)
+        for key, values in self.series.items():
+            out[f"series/{key}"] = np.asarray(values, dtype=float)
+        for op in self.operations:
+            averager = getattr(op, "averager", None)
+            if averager is not None:
+                out.update({f"avg/{k}": np.asarray(v) for k, v in averager.state().items()})
+        out["case/toml"] = np.array(self.case.to_toml())
+        return out
+
+    def save_checkpoint(self, failed: bool = False) -> Path | None:
+        """Write :meth:`state` atomically to the run's checkpoint file (``failed=True``: a separate file)."""
+        if self.checkpoint_path is None:
+            return None
+        from bedload.io.checkpoint import save_state
+
+        path = self.checkpoint_path.with_name("failed_" + self.checkpoint_path.name) if failed else self.checkpoint_path
+        return save_state(path, self.state())
+
+    @classmethod
+    def from_state(cls, case: Case, state: dict[str, np.ndarray], device: str = "cpu") -> "CoupledSimulation":
+        """Rebuild a simulation from :meth:`state` (operations are added by the caller, then
+        :meth:`restore_operations`)."""
+        from bedload.dem import ParticleSystem
+
+        if str(state["case/toml"]) != case.to_toml():
+            raise InputError("resume: the case differs from the one the checkpoint was written with")
+        dem_state = {k.removeprefix("dem/"): v for k, v in state.items() if k.startswith("dem/")}
+        system = ParticleSystem.from_state(dem_params(case), dem_state, device=device)
+        fluid = FluidColumn.from_case(case)
+        fluid.u = state["fluid/u"].copy()
+        sim = cls.__new__(cls)
+        sim._phi_nodes = state["fluid/phi_nodes"].copy()
+        cls.__init__(sim, case, system, fluid, device)
+        sim.period = int(state["clock/period"])
+        sim.phase = PHASES[int(state["clock/phase"])]
+        start = int(state["clock/averaging_start"])
+        sim.averaging_start = None if start < 0 else start
+        sim.steady_reached = bool(state["clock/steady_reached"])
+        sim.wall_time = float(state["clock/wall_time"])
+        sim.series = {k.removeprefix("series/"): list(v) for k, v in state.items() if k.startswith("series/")}
+        sim._restored = state
+        return sim
+
+    def restore_operations(self) -> None:
+        """Give the operations added after :meth:`from_state` their saved state (the profile averager)."""
+        state = getattr(self, "_restored", None)
+        if not state:
+            return
+        avg = {k.removeprefix("avg/"): v for k, v in state.items() if k.startswith("avg/")}
+        if avg:
+            from bedload.coarse import BlockAverager
+
+            for op in self.operations:
+                if getattr(op, "averager", None) is not None:
+                    op.averager = BlockAverager.from_state(avg)
+        self._restored = None
+
+    # --- per-grain constants ---------------------------------------------------------------------------
+    @property
+    def system_masses(self) -> np.ndarray:
+        return np.full(self.system.n, self.case.derived().particle_mass)
+
+    @property
+    def system_fixed(self) -> np.ndarray:
+        return self.system.fixed.numpy().astype(bool)
