@@ -88,10 +88,17 @@ def run_command(
     """Run the coupled DEM-fluid (Euler-Lagrange) simulation of a case."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    from bedload.coupling.run import run_case
+    from bedload.case import load_case
 
     if device not in ("cpu", "cuda"):
         raise InputError(f"--device: must be cpu or cuda (got {device!r})")
+    if case_file is not None:
+        load_case(case_file)           # refuse a bad case before anything starts or is written
+    if resume:
+        load_case(out / "case.toml")
+
+    from bedload.coupling.run import run_case
+
     columns = [TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[sim]}"),
                TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn()]
     with Progress(*columns, console=err_console, transient=False) as bar:

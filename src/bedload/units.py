@@ -43,5 +43,5 @@ def parse_quantity(value, dimension: str) -> float:
         return number
     table = UNITS[dimension]
     if unit not in table:
-        raise ValueError(f"unit {unit!r} is not a {dimension.replace('_', ' ')} unit (use one of {', '.join(table)})")
+        raise ValueError(f"unit {unit!r} is not a unit of {dimension.replace('_', ' ')} (use one of {', '.join(table)})")
     return number * table[unit]

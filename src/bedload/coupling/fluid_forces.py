@@ -62,7 +62,7 @@ def fluid_force_kernels(real) -> SimpleNamespace:
         p = wp.tid()
         z = positions[p][2]
         u = profile_at(fluid_u, z, dz, n_nodes)
-        phi = wp.min(profile_at(fluid_phi, z, dz, n_nodes), real(0.9))
+        phi = profile_at(fluid_phi, z, dz, n_nodes)  # already capped at PHI_CAP on the host
         w = vec3(u, real(0.0), real(0.0)) - velocities[p]
         area = real(0.25) * real(3.141592653589793) * d * d
         k = real(0.5) * rho_f * area * drag_coefficient_times_speed(wp.length(w), phi, d, nu_f, drag_a, drag_b, drag_n)

@@ -139,7 +139,7 @@ class HealthCheck(Operation):
                     problem = (f"overlap {overlap[worst]:.3f} d between particles {int(c.i[worst])} and "
                                f"{int(c.j[worst])} exceeds {self.max_overlap} d")
         if problem:
-            step = sim.period * sim.steps_per_period
+            step = sim.system.step
             path = sim.save_checkpoint(failed=True)
             raise SimulationError(f"step {step} (t = {sim.time:.3f} s): {problem}; state saved to {path}")
 

@@ -38,6 +38,10 @@ wp = init_warp()
 
 PHASES = ("spinup", "averaging", "done")
 
+PHI_CAP = 0.9
+"""Largest phi handed to the fluid and to the hindrance of the drag: the fixed rough-bottom spheres may
+overlap one another, so their slices can exceed any packing; the cap keeps (1 - phi)^-n finite there."""
+
 
 def dem_params(case: Case):
     """The DEM parameters of a case (stiffness from the case or the rigid-grain rule)."""
@@ -105,11 +109,11 @@ class CoupledSimulation:
         law = self.case.drag_law
         for _ in range(30):
             u_p = self.fluid.interpolate(pos[:, 2])
-            phi_p = np.minimum(np.interp(pos[:, 2], self.fluid.z, self.fluid_phi_nodes()), 0.9)
+            phi_p = np.interp(pos[:, 2], self.fluid.z, self.fluid_phi_nodes())
             k = 0.5 * f.density * math.pi * self.case.d**2 / 4 * drag_speed_product(np.abs(u_p), self.case.d,
                                                                                    f.viscosity, phi_p, law)
             _, prof = particle_profiles(self.grid, pos[:, 2], radii, vel, k * u_p, k)
-            phi = self.transfer.average(prof["phi"])
+            phi = np.minimum(self.transfer.average(prof["phi"]), PHI_CAP)
             beta = self.transfer.density(prof["beta"])
             u_before = self.fluid.u.copy()
             self.fluid.steady(phi=phi, beta=beta, vp=0.0)
@@ -192,7 +196,7 @@ class CoupledSimulation:
         pos, vel, radii = self._particle_arrays()
         drag, coef = self.take_drag_averages()
         weights, prof = particle_profiles(self.grid, pos[:, 2], radii, vel, drag, coef)
-        phi = self.transfer.average(prof["phi"])
+        phi = np.minimum(self.transfer.average(prof["phi"]), PHI_CAP)
         beta = self.transfer.density(prof["beta"])
         drag_nodes = self.transfer.density(prof["drag_density"])
         u_old = self.fluid.u

@@ -1,0 +1,159 @@
+"""DEM throughput benchmark: particle-steps per second on a dense bed sheared by tilted gravity.
+
+The bed is built cheaply and the same way for every N: one periodic tile of 1000 grains (10 d x 10 d)
+is rain-deposited once with :func:`bedload.dem.build_bed`, then copied side by side (the tile is periodic,
+so the copies join seamlessly) until at least N grains are reached; the slope is then raised to 0.42 rad (24 degrees)
+(above the friction angle, so the bed flows and shears) and the bed runs a short warm-up (which also
+compiles the kernels and captures the graphs) before the timed steps. Only those are timed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from bedload.dem.bed import build_bed
+from bedload.dem.params import DemParams, tilted_gravity
+from bedload.dem.system import ParticleSystem
+from bedload.warp_runtime import init_warp
+
+wp = init_warp()
+
+DEFAULT_NS = [1000, 10000, 100000]
+TILE_GRAINS = 1000
+TILE_CELLS = 10.0  # tile side in diameters
+BENCH_SLOPE = 0.42  # rad (24 deg: a 10 d layer flows steadily)
+WARMUP_STEPS = 200
+
+
+def bench_params(cell_x: float, cell_y: float, dtype: str = "float64") -> DemParams:
+    """The benchmark grains: the paper's d = 6 mm, s = 2.5, e_n = 0.5, mu_p = 0.4, rigid-grain k_n for
+    15 layers under water, dt = t_c/10."""
+    d, rho_p, rho_f = 6e-3, 2500.0, 1000.0
+    pressure = (rho_p - rho_f) * 9.81 * 0.61 * 15 * d
+    return DemParams(
+        diameter=d,
+        density=rho_p,
+        restitution=0.5,
+        friction=0.4,
+        stiffness_n=1e4 * pressure * d,
+        time_step=None,
+        gravity=tilted_gravity(BENCH_SLOPE),
+        cell_x=cell_x,
+        cell_y=cell_y,
+        dtype=dtype,
+    )
+
+
+def _tile_state(dtype: str) -> tuple[dict, DemParams]:
+    d = bench_params(1.0, 1.0).diameter
+    side = TILE_CELLS * d
+    params = bench_params(side, side, dtype)
+    bed = build_bed(params, TILE_GRAINS, seed=2024)
+    return bed.system.state(), params
+
+
+def sheared_bed(n: int, device: str, tile: tuple[dict, DemParams]) -> ParticleSystem:
+    """A bed of at least ``n`` mobile grains: copies of the deposited tile on a near-square grid."""
+    state, tile_params = tile
+    copies = max(1, math.ceil(n / TILE_GRAINS))
+    kx = int(math.ceil(math.sqrt(copies)))
+    while copies % kx:
+        kx += 1
+    ky = copies // kx
+    side = tile_params.cell_x
+    params = bench_params(kx * side, ky * side, tile_params.dtype)
+    shifts = np.array([(ix * side, iy * side, 0.0) for iy in range(ky) for ix in range(kx)])
+    positions = (state["positions"][None, :, :] + shifts[:, None, :]).reshape(-1, 3)
+    radii = np.tile(state["radii"], copies)
+    fixed = np.tile(state["fixed"], copies)
+    return ParticleSystem(params, positions, radii, fixed, device=device)
+
+
+def _git_commit() -> str:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True, timeout=10
+        )
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _default_steps(n: int, device: str) -> int:
+    budget = 2e10 if device.startswith("cuda") else 3e7  # particle-steps per measurement
+    return int(min(20000, max(100, budget / n)))
+
+
+def run_benchmark(
+    ns: list[int],
+    device: str = "cpu",
+    steps: int | None = None,
+    json_path: Path | None = None,
+    progress: Callable[[str], None] | None = None,
+    dtype: str = "float64",
+) -> list[dict]:
+    """Measure particle-steps per second for each N in ``ns`` on ``device``; returns one record per N
+    (and writes them as JSON to ``json_path`` if given). ``progress(text)`` is called at each stage."""
+    say = progress or (lambda text: None)
+    say("depositing the periodic tile")
+    tile = _tile_state(dtype)
+    commit, records = _git_commit(), []
+    for n in ns:
+        system = sheared_bed(int(n), device, tile)
+        n_steps = steps or _default_steps(system.n, device)
+        say(f"N={system.n}: warm-up ({WARMUP_STEPS} steps, compiling and capturing)")
+        system.run(WARMUP_STEPS)
+        system.run(n_steps)  # captures the graph for this length
+        wp.synchronize_device(system.device)
+        rebuilds0 = system.rebuilds
+        say(f"N={system.n}: timing {n_steps} steps")
+        start = time.perf_counter()
+        system.run(n_steps)
+        wp.synchronize_device(system.device)
+        wall = time.perf_counter() - start
+        contacts = system.contacts()
+        record = {
+            "N": system.n,
+            "n_mobile": int(system.n - np.count_nonzero(system.fixed.numpy())),
+            "device": str(system.device),
+            "dtype": dtype,
+            "steps": n_steps,
+            "wall_time_s": wall,
+            "particle_steps_per_s": system.n * n_steps / wall,
+            "ns_per_particle_step": 1e9 * wall / (system.n * n_steps),
+            "bytes_per_particle": system.memory_bytes() / system.n,
+            "contacts_per_particle": len(contacts.i) / system.n,
+            "neighbors_per_particle": float(system.neighbor_count.numpy().sum()) / system.n,
+            "rebuilds_per_step": (system.rebuilds - rebuilds0) / n_steps,
+            "max_overlap": float(contacts.overlap.max() / system.params.diameter),
+            "git_commit": commit,
+            "warp_version": wp.__version__,
+        }
+        records.append(record)
+        say(f"N={system.n}: {record['particle_steps_per_s']:.3e} particle-steps/s")
+    if json_path is not None:
+        Path(json_path).write_text(json.dumps(records, indent=2))
+    return records
+
+
+def format_table(results: list[dict]) -> str:
+    """The benchmark records as a fixed-width text table."""
+    header = f"{'N':>9} {'device':>7} {'steps':>6} {'wall s':>8} {'p-steps/s':>10} {'ns/p-step':>9} {'B/part':>7} {'cont/p':>6} {'rebuild/step':>12}"
+    lines = [header, "-" * len(header)]
+    for r in results:
+        lines.append(
+            f"{r['N']:>9d} {r['device']:>7} {r['steps']:>6d} {r['wall_time_s']:>8.3f} {r['particle_steps_per_s']:>10.3e} "
+            f"{r['ns_per_particle_step']:>9.1f} {r['bytes_per_particle']:>7.0f} {r['contacts_per_particle']:>6.2f} "
+            f"{r['rebuilds_per_step']:>12.4f}"
+        )
+    if results:
+        r = results[0]
+        lines.append(f"warp {r['warp_version']}, commit {r['git_commit']}, {r['dtype']}")
+    return "\n".join(lines)

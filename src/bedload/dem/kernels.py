@@ -1,0 +1,376 @@
+"""Warp kernels of one DEM step, thin wrappers around the laws in :mod:`bedload.dem.laws`.
+
+One step is four launches: ``link_cells`` and ``build_neighbors`` (both return at once unless the rebuild
+flag is set), ``contact_forces`` and ``integrate`` (which raises the rebuild flag when a grain has moved
+more than half the skin since the last build). Force hooks run between the last two.
+
+Neighbour rows hold, for each mobile grain i, the grains j within ``r_i + r_j + skin`` that are either
+mobile with ``j > i`` or fixed, sorted by index, with the tangential spring of each pair: every pair is
+held once, computed once, and its force added to i and subtracted from j (plain adds on the CPU, where a
+launch runs serially, so trajectories there are bit-reproducible; atomics on CUDA). Rows of fixed grains
+are empty. Cells are linked lists (``heads`` per cell, ``next`` per grain), periodic in x and y, clamped
+in z.
+"""
+
+
+import functools
+from types import SimpleNamespace
+
+from bedload.dem.laws import contact_laws
+from bedload.warp_runtime import init_warp
+
+wp = init_warp()
+wp.set_module_options({"enable_backward": False})
+
+
+@functools.cache
+def dem_kernels(real) -> SimpleNamespace:
+    """The DEM kernels for the scalar type ``real`` (``wp.float64`` or ``wp.float32``)."""
+    laws = contact_laws(real)
+    vec3 = laws.vec3
+    minimum_image = laws.minimum_image
+    contact_response = laws.contact_response
+
+    @wp.func
+    def wrap_index(c: int, n: int) -> int:
+        """``c`` modulo ``n`` in [0, n)."""
+        m = c % n
+        if m < 0:
+            m = m + n
+        return m
+
+    @wp.func
+    def cell_of(p: vec3, inv_w: vec3, z0: real, dims: wp.vec3i) -> wp.vec3i:
+        """Integer cell coordinates of the point ``p`` (m): periodic in x and y, clamped in z."""
+        cx = wrap_index(int(wp.floor(p[0] * inv_w[0])), dims[0])
+        cy = wrap_index(int(wp.floor(p[1] * inv_w[1])), dims[1])
+        cz = wp.clamp(int(wp.floor((p[2] - z0) * inv_w[2])), 0, dims[2] - 1)
+        return wp.vec3i(cx, cy, cz)
+
+    @wp.func
+    def insert_sorted(nb_tmp: wp.array2d(dtype=wp.int32), i: int, count: int, j: int, overflow: wp.array(dtype=wp.int32)) -> int:
+        """Insert ``j`` into row ``i`` of ``nb_tmp`` (``count`` entries, ascending); returns the new count."""
+        if count == nb_tmp.shape[1]:
+            overflow[0] = 1
+            return count
+        k = int(count)
+        while k > 0:
+            if nb_tmp[i, k - 1] < j:
+                break
+            nb_tmp[i, k] = nb_tmp[i, k - 1]
+            k = k - 1
+        nb_tmp[i, k] = j
+        return count + 1
+
+    @wp.func
+    def old_slot_up(nb: wp.array2d(dtype=wp.int32), i: int, old_count: int, m: int, j: int) -> int:
+        """First slot >= ``m`` of the old row ``i`` whose index is >= ``j``."""
+        s = int(m)
+        while s < old_count:
+            if nb[i, s] >= j:
+                break
+            s = s + 1
+        return s
+
+    @wp.func
+    def carry_springs(
+        nb: wp.array2d(dtype=wp.int32),
+        nb_tmp: wp.array2d(dtype=wp.int32),
+        spring: wp.array2d(dtype=vec3),
+        i: int,
+        old_count: int,
+        new_count: int,
+    ):
+        """Move the springs of row ``i`` from the old slots (``nb``) to the new ones (``nb_tmp``), in place.
+
+        Both rows are sorted, so matched slots map monotonically; copying the matches that move down in
+        ascending order, then those that move up in descending order, never overwrites a spring that is still
+        to be read. New pairs start with a zero spring."""
+        m = int(0)
+        for k in range(new_count):
+            j = nb_tmp[i, k]
+            m = old_slot_up(nb, i, old_count, m, j)
+            if m < old_count:
+                if nb[i, m] == j and m > k:
+                    spring[i, k] = spring[i, m]
+        m = old_count - 1
+        for kk in range(new_count):
+            k = new_count - 1 - kk
+            j = nb_tmp[i, k]
+            while m >= 0:
+                if nb[i, m] <= j:
+                    break
+                m = m - 1
+            if m >= 0:
+                if nb[i, m] == j and m < k:
+                    spring[i, k] = spring[i, m]
+        m = int(0)
+        for k in range(new_count):
+            j = nb_tmp[i, k]
+            m = old_slot_up(nb, i, old_count, m, j)
+            matched = False
+            if m < old_count:
+                matched = nb[i, m] == j
+            if not matched:
+                spring[i, k] = vec3(real(0.0))
+
+    @wp.kernel
+    def link_cells(
+        x: wp.array(dtype=vec3),
+        flag: wp.array(dtype=wp.int32),
+        inv_w: vec3,
+        z0: real,
+        dims: wp.vec3i,
+        heads: wp.array(dtype=wp.int32),
+        next_in_cell: wp.array(dtype=wp.int32),
+    ):
+        """Push every grain onto the linked list of its cell (only when a rebuild is due)."""
+        i = wp.tid()
+        if flag[0] == 0:
+            return
+        c = cell_of(x[i], inv_w, z0, dims)
+        next_in_cell[i] = wp.atomic_exch(heads, (c[2] * dims[1] + c[1]) * dims[0] + c[0], i)
+
+    @wp.kernel
+    def build_neighbors(
+        x: wp.array(dtype=vec3),
+        radius: wp.array(dtype=real),
+        fixed: wp.array(dtype=wp.int32),
+        flag: wp.array(dtype=wp.int32),
+        inv_w: vec3,
+        z0: real,
+        dims: wp.vec3i,
+        heads: wp.array(dtype=wp.int32),
+        next_in_cell: wp.array(dtype=wp.int32),
+        lx: real,
+        ly: real,
+        skin: real,
+        nb_count: wp.array(dtype=wp.int32),
+        nb: wp.array2d(dtype=wp.int32),
+        nb_tmp: wp.array2d(dtype=wp.int32),
+        spring: wp.array2d(dtype=vec3),
+        reference: wp.array(dtype=vec3),
+        overflow: wp.array(dtype=wp.int32),
+    ):
+        """Rebuild the sorted Verlet row of grain i and carry its springs over (only when a rebuild is due)."""
+        i = wp.tid()
+        if flag[0] == 0:
+            return
+        xi = x[i]
+        reference[i] = xi
+        if fixed[i] != 0:
+            nb_count[i] = 0
+            return
+        ri = radius[i] + skin
+        c = cell_of(xi, inv_w, z0, dims)
+        count = int(0)
+        for ox in range(wp.min(3, dims[0])):
+            cx = wrap_index(c[0] - 1 + ox, dims[0])
+            for oy in range(wp.min(3, dims[1])):
+                cy = wrap_index(c[1] - 1 + oy, dims[1])
+                for oz in range(3):
+                    cz = c[2] - 1 + oz
+                    if cz >= 0 and cz < dims[2]:
+                        j = heads[(cz * dims[1] + cy) * dims[0] + cx]
+                        while j >= 0:
+                            if j > i or fixed[j] != 0:
+                                b = minimum_image(x[j] - xi, lx, ly)
+                                reach = ri + radius[j]
+                                if wp.dot(b, b) < reach * reach:
+                                    count = insert_sorted(nb_tmp, i, count, j, overflow)
+                            j = next_in_cell[j]
+        carry_springs(nb, nb_tmp, spring, i, nb_count[i], count)
+        for k in range(count):
+            nb[i, k] = nb_tmp[i, k]
+        nb_count[i] = count
+
+    @wp.kernel
+    def contact_forces(
+        x: wp.array(dtype=vec3),
+        v: wp.array(dtype=vec3),
+        w: wp.array(dtype=vec3),
+        radius: wp.array(dtype=real),
+        inv_mass: wp.array(dtype=real),
+        fixed: wp.array(dtype=wp.int32),
+        nb_count: wp.array(dtype=wp.int32),
+        nb: wp.array2d(dtype=wp.int32),
+        spring: wp.array2d(dtype=vec3),
+        lx: real,
+        ly: real,
+        k_n: real,
+        zeta: real,
+        k_t: real,
+        mu: real,
+        dt: real,
+        force: wp.array(dtype=vec3),
+        torque: wp.array(dtype=vec3),
+        heads: wp.array(dtype=wp.int32),
+        flag: wp.array(dtype=wp.int32),
+        rebuilds: wp.array(dtype=wp.int64),
+    ):
+        """Compute the contacts of the row of grain i, updating their springs, and add their forces and
+        torques to both grains (``force`` and ``torque`` are zero on entry: ``integrate`` clears them).
+
+        It also empties the cell lists and lowers the rebuild flag, ready for the next rebuild."""
+        i = wp.tid()
+        n_grains = x.shape[0]
+        cell = i
+        while cell < heads.shape[0]:
+            heads[cell] = -1
+            cell = cell + n_grains
+        if i == 0:
+            if flag[0] != 0:
+                rebuilds[0] = rebuilds[0] + wp.int64(1)
+            flag[0] = 0
+        if fixed[i] != 0:
+            return
+        xi = x[i]
+        ri = radius[i]
+        vi = v[i]
+        wi = w[i]
+        inv_mi = inv_mass[i]
+        f = vec3(real(0.0))
+        t = vec3(real(0.0))
+        for k in range(nb_count[i]):
+            j = nb[i, k]
+            b = minimum_image(x[j] - xi, lx, ly)
+            reach = ri + radius[j]
+            d2 = wp.dot(b, b)
+            if d2 < reach * reach:
+                fc, tc, tc_j, s = contact_response(
+                    b, d2, ri, radius[j], vi, v[j], wi, w[j], inv_mi, inv_mass[j], spring[i, k], k_n, zeta, k_t, mu, dt
+                )
+                spring[i, k] = s
+                f = f + fc
+                t = t + tc
+                wp.atomic_sub(force, j, fc)
+                wp.atomic_add(torque, j, tc_j)
+            else:
+                spring[i, k] = vec3(real(0.0))
+        wp.atomic_add(force, i, f)
+        wp.atomic_add(torque, i, t)
+
+    @wp.kernel
+    def integrate(
+        x: wp.array(dtype=vec3),
+        v: wp.array(dtype=vec3),
+        w: wp.array(dtype=vec3),
+        force: wp.array(dtype=vec3),
+        torque: wp.array(dtype=vec3),
+        external_force: wp.array(dtype=vec3),
+        inv_mass: wp.array(dtype=real),
+        inv_inertia: wp.array(dtype=real),
+        fixed: wp.array(dtype=wp.int32),
+        reference: wp.array(dtype=vec3),
+        gravity: vec3,
+        dt: real,
+        lx: real,
+        ly: real,
+        max_drift2: real,
+        flag: wp.array(dtype=wp.int32),
+        status: wp.array(dtype=wp.int32),
+        step: wp.array(dtype=wp.int64),
+    ):
+        """Semi-implicit Euler (leapfrog) update of grain i; raises the rebuild flag past the skin criterion.
+
+        ``v += dt ((F_contact + F_external) / m + g)``, ``omega += dt T / I``, ``x += dt v``, x and y
+        wrapped into the cell. ``status[0] = 1`` marks a
+        non-finite state. Contact and external forces and torques are cleared for the next step."""
+        i = wp.tid()
+        if i == 0:
+            step[0] = step[0] + wp.int64(1)
+        zero = vec3(real(0.0))
+        f = force[i] + external_force[i]
+        tq = torque[i]
+        force[i] = zero
+        torque[i] = zero
+        external_force[i] = zero
+        if fixed[i] != 0:
+            return
+        vi = v[i] + (f * inv_mass[i] + gravity) * dt
+        wi = w[i] + tq * (inv_inertia[i] * dt)
+        xi = x[i] + vi * dt
+        px = xi[0]
+        py = xi[1]
+        if px >= lx:
+            px = px - lx
+        elif px < real(0.0):
+            px = px + lx
+        if py >= ly:
+            py = py - ly
+        elif py < real(0.0):
+            py = py + ly
+        xi = vec3(px, py, xi[2])
+        x[i] = xi
+        v[i] = vi
+        w[i] = wi
+        drift = minimum_image(xi - reference[i], lx, ly)
+        if wp.dot(drift, drift) > max_drift2:
+            flag[0] = 1
+        if not wp.isfinite(wp.dot(xi, xi) + wp.dot(vi, vi) + wp.dot(wi, wi)):
+            status[0] = 1
+
+    @wp.kernel
+    def contact_report(
+        x: wp.array(dtype=vec3),
+        v: wp.array(dtype=vec3),
+        w: wp.array(dtype=vec3),
+        radius: wp.array(dtype=real),
+        inv_mass: wp.array(dtype=real),
+        fixed: wp.array(dtype=wp.int32),
+        nb_count: wp.array(dtype=wp.int32),
+        nb: wp.array2d(dtype=wp.int32),
+        spring: wp.array2d(dtype=vec3),
+        lx: real,
+        ly: real,
+        k_n: real,
+        zeta: real,
+        k_t: real,
+        mu: real,
+        dt: real,
+        out_force: wp.array2d(dtype=vec3),
+        out_branch: wp.array2d(dtype=vec3),
+        out_overlap: wp.array2d(dtype=real),
+        out_owner: wp.array2d(dtype=wp.int32),
+    ):
+        """Per row slot: the force on i by j that the next step applies, the branch vector and the overlap
+        (negative when apart); ``out_owner`` is 1 for touching pairs."""
+        i, k = wp.tid()
+        out_owner[i, k] = 0
+        out_overlap[i, k] = real(-1.0)
+        if k >= nb_count[i]:
+            return
+        j = nb[i, k]
+        b = minimum_image(x[j] - x[i], lx, ly)
+        reach = radius[i] + radius[j]
+        d2 = wp.dot(b, b)
+        out_branch[i, k] = b
+        out_overlap[i, k] = reach - wp.sqrt(d2)
+        if d2 >= reach * reach:
+            return
+        fc, tc, tc_j, s = contact_response(
+            b, d2, radius[i], radius[j], v[i], v[j], w[i], w[j], inv_mass[i], inv_mass[j], spring[i, k], k_n, zeta, k_t, mu, dt
+        )
+        out_force[i, k] = fc
+        out_owner[i, k] = 1
+
+    @wp.kernel
+    def linear_drag(v: wp.array(dtype=vec3), inv_mass: wp.array(dtype=real), rate: real, f: wp.array(dtype=vec3)):
+        """Add the linear drag ``-m v rate`` (N, ``rate`` in 1/s) to the force on each mobile grain."""
+        i = wp.tid()
+        if inv_mass[i] > real(0.0):
+            f[i] = f[i] - v[i] * (rate / inv_mass[i])
+
+    return SimpleNamespace(
+        vec3=vec3,
+        linear_drag=linear_drag,
+        link_cells=link_cells,
+        build_neighbors=build_neighbors,
+        contact_forces=contact_forces,
+        integrate=integrate,
+        contact_report=contact_report,
+    )
+
+
+#: both variants are created at import so that the module (and its kernel cache entry) never changes
+KERNELS = {"float64": dem_kernels(wp.float64), "float32": dem_kernels(wp.float32)}

@@ -1,0 +1,121 @@
+"""Contact laws of the DEM as small Warp functions (SI units), one set per floating-point type.
+
+Sign conventions: for a pair (i, j) the branch vector ``b`` points from the centre of i to the centre of j
+(minimum image), ``n = b/|b|``; the overlap is ``delta = r_i + r_j - |b|`` (m) and the approach rate
+``d(delta)/dt = (v_i - v_j)_c . n`` (m/s), with ``(v_i - v_j)_c`` the relative velocity of the two surfaces at
+the contact point. The force on j is exactly minus the force on i (Newton's third law holds to the bit).
+"""
+
+
+import functools
+from types import SimpleNamespace
+
+from bedload.warp_runtime import init_warp
+
+wp = init_warp()
+
+
+@functools.cache
+def contact_laws(real) -> SimpleNamespace:
+    """The Warp functions of the contact law for the scalar type ``real`` (``wp.float64`` or ``wp.float32``)."""
+    vec3 = wp.types.vector(3, real)
+
+    @wp.func
+    def minimum_image(d: vec3, lx: real, ly: real) -> vec3:
+        """Minimum-image copy of the separation ``d`` (m) in a cell periodic in x (length ``lx``) and y
+        (``ly``); the components of ``d`` must lie within (-lx, lx) and (-ly, ly)."""
+        dx = d[0]
+        dy = d[1]
+        if dx > real(0.5) * lx:
+            dx = dx - lx
+        elif dx < -real(0.5) * lx:
+            dx = dx + lx
+        if dy > real(0.5) * ly:
+            dy = dy - ly
+        elif dy < -real(0.5) * ly:
+            dy = dy + ly
+        return vec3(dx, dy, d[2])
+
+    @wp.func
+    def normal_force(overlap: real, approach_rate: real, k_n: real, c_n: real) -> real:
+        """Magnitude (N) of the repulsive normal force ``k_n delta + c_n d(delta)/dt``, never tensile.
+
+        ``overlap`` (m), ``approach_rate`` (m/s), ``k_n`` (N/m), ``c_n`` (kg/s)."""
+        return wp.max(k_n * overlap + c_n * approach_rate, real(0.0))
+
+    @wp.func
+    def normal_damping(m_eff: real, k_n: real, zeta: real) -> real:
+        """Dashpot coefficient ``c_n = 2 zeta sqrt(m_eff k_n)`` (kg/s) for the effective mass ``m_eff`` (kg)."""
+        return real(2.0) * zeta * wp.sqrt(m_eff * k_n)
+
+    @wp.func
+    def rotate_spring(spring: vec3, n: vec3) -> vec3:
+        """Tangential spring elongation (m) turned into the current tangent plane of normal ``n``,
+        keeping its length (the contact rotates with the pair)."""
+        s2 = wp.dot(spring, spring)
+        projected = spring - n * wp.dot(n, spring)
+        p2 = wp.dot(projected, projected)
+        if p2 > real(0.0):
+            return projected * wp.sqrt(s2 / p2)
+        return projected
+
+    @wp.func
+    def tangential_force(spring: vec3, n: vec3, slip_velocity: vec3, dt: real, k_t: real, limit: real):
+        """Tangential force (N) on i and the updated spring elongation (m).
+
+        The elongation ``spring`` of the previous step is rotated into the tangent plane, advanced by the
+        tangential slip ``slip_velocity * dt`` (m/s * s) and turned into the force ``-k_t spring`` (k_t in
+        N/m); beyond the Coulomb limit ``limit = mu_p F_n`` (N) the force is scaled back onto the limit and
+        the spring shortened to match (sliding)."""
+        s = rotate_spring(spring, n) + slip_velocity * dt
+        f = -k_t * s
+        f2 = wp.dot(f, f)
+        if f2 > limit * limit:
+            f = f * (limit / wp.sqrt(f2))
+            s = f * (real(-1.0) / k_t)
+        return f, s
+
+    @wp.func
+    def contact_response(
+        b: vec3,
+        dist2: real,
+        r_i: real,
+        r_j: real,
+        v_i: vec3,
+        v_j: vec3,
+        w_i: vec3,
+        w_j: vec3,
+        inv_m_i: real,
+        inv_m_j: real,
+        spring: vec3,
+        k_n: real,
+        zeta: real,
+        k_t: real,
+        mu: real,
+        dt: real,
+    ):
+        """Force on i (N), torques on i and on j (N m) from a touching pair, and the new spring elongation (m).
+
+        ``b`` branch vector i -> j (m) with ``dist2 = |b|^2`` (m^2) below ``(r_i + r_j)^2``; radii (m);
+        velocities (m/s); angular velocities (rad/s); inverse masses (1/kg, 0 for a fixed grain)."""
+        dist = wp.sqrt(dist2)
+        n = b * (real(1.0) / dist)
+        overlap = (r_i + r_j) - dist
+        arm_i = r_i - real(0.5) * overlap
+        arm_j = r_j - real(0.5) * overlap
+        rel = (v_i - v_j) + (wp.cross(w_i, n * arm_i) + wp.cross(w_j, n * arm_j))
+        approach = wp.dot(rel, n)
+        c_n = normal_damping(real(1.0) / (inv_m_i + inv_m_j), k_n, zeta)
+        f_n = normal_force(overlap, approach, k_n, c_n)
+        f_t, s = tangential_force(spring, n, rel - n * approach, dt, k_t, mu * f_n)
+        return f_t - n * f_n, wp.cross(n * arm_i, f_t), wp.cross(n * arm_j, f_t), s
+
+    return SimpleNamespace(
+        vec3=vec3,
+        minimum_image=minimum_image,
+        normal_force=normal_force,
+        normal_damping=normal_damping,
+        rotate_spring=rotate_spring,
+        tangential_force=tangential_force,
+        contact_response=contact_response,
+    )

@@ -1,0 +1,393 @@
+"""The particle system: state on the device, one DEM step as four kernel launches, graphs of steps."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from bedload.dem.kernels import KERNELS
+from bedload.dem.params import DemParams
+from bedload.errors import InputError, SimulationError
+from bedload.warp_runtime import init_warp
+
+wp = init_warp()
+
+#: steps recorded in one captured graph; run(n) replays it n // GRAPH_STEPS times (plus a remainder graph)
+GRAPH_STEPS = 50
+
+
+@dataclass(frozen=True)
+class Contacts:
+    """Touching pairs, each once: ``i`` is mobile; ``j`` is either a mobile grain with ``j > i`` or fixed.
+
+    ``force`` (M, 3) is the force on i by j (N) that the next step applies; ``branch`` (M, 3) the
+    minimum-image vector from the centre of i to that of j (m); ``contact_point`` (M, 3) the point
+    ``x_i + (r_i - overlap/2) n`` (m, not wrapped into the cell); ``overlap`` (M,) in m."""
+
+    i: np.ndarray
+    j: np.ndarray
+    force: np.ndarray
+    branch: np.ndarray
+    contact_point: np.ndarray
+    overlap: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Grid:
+    """Cell-list geometry: ``dims`` cells of widths ``1/inv_w``, z measured from ``z0``."""
+
+    inv_w: tuple[float, float, float]
+    z0: float
+    dims: tuple[int, int, int]
+
+    @property
+    def z_top(self) -> float:
+        return self.z0 + self.dims[2] / self.inv_w[2]
+
+
+class ParticleSystem:
+    """Spheres in a cell periodic in x and y (lengths ``params.cell_x``, ``params.cell_y``), open in z.
+
+    ``positions`` (N, 3) m, ``radii`` (N,) m, ``fixed`` (N,) bool (fixed grains never move and feel no
+    force), optional ``velocities`` (N, 3) m/s and ``angular_velocities`` (N, 3) rad/s. Particle ids are
+    the indices: grains are never reordered. Device arrays that force hooks may read: ``positions``,
+    ``velocities``, ``angular_velocities``, ``radii``, ``inv_mass``, ``fixed``, ``step_counter``; they add
+    to ``external_force`` (N), which the engine zeroes after each step.
+    """
+
+    def __init__(
+        self,
+        params: DemParams,
+        positions,
+        radii,
+        fixed,
+        device: str = "cpu",
+        velocities=None,
+        angular_velocities=None,
+    ):
+        self.params = params
+        self.device = wp.get_device(device)
+        self.real_np = np.dtype(params.dtype)
+        self._k = KERNELS[params.dtype]
+        vec3 = self._k.vec3
+        positions = np.array(positions, dtype=np.float64, copy=True)
+        if positions.ndim != 2 or positions.shape[1] != 3 or len(positions) == 0:
+            raise InputError(f"positions must have shape (N, 3) with N >= 1, got {positions.shape}")
+        n = len(positions)
+        radii = np.broadcast_to(np.asarray(radii, dtype=np.float64), (n,))
+        fixed = np.broadcast_to(np.asarray(fixed, dtype=bool), (n,))
+        if not np.all(np.isfinite(positions)):
+            raise InputError("positions must be finite")
+        if not np.all(radii > 0):
+            raise InputError("radii must be positive (m)")
+        if np.all(fixed):
+            raise InputError("fixed must leave at least one mobile grain")
+        positions[:, 0] = np.mod(positions[:, 0], params.cell_x)
+        positions[:, 1] = np.mod(positions[:, 1], params.cell_y)
+        velocities = np.zeros((n, 3)) if velocities is None else np.asarray(velocities, dtype=np.float64)
+        omegas = np.zeros((n, 3)) if angular_velocities is None else np.asarray(angular_velocities, dtype=np.float64)
+        velocities = np.where(fixed[:, None], 0.0, velocities)
+        omegas = np.where(fixed[:, None], 0.0, omegas)
+        mass = params.density * 4.0 / 3.0 * np.pi * radii**3
+        inertia = 0.4 * mass * radii**2
+        inv_mass = np.where(fixed, 0.0, 1.0 / mass)
+        inv_inertia = np.where(fixed, 0.0, 1.0 / inertia)
+
+        self.n = n
+        self._mass = np.where(fixed, 0.0, mass)
+        self._inertia = np.where(fixed, 0.0, inertia)
+        self._max_radius = float(radii.max())
+        dev = self.device
+        real = self.real_np
+        maxnb = params.max_neighbors
+
+        def vec_array(values):
+            return wp.array(np.asarray(values, dtype=real), dtype=vec3, device=dev)
+
+        def zeros_vec(shape):
+            return wp.zeros(shape, dtype=vec3, device=dev)
+
+        self.positions = vec_array(positions)
+        self.velocities = vec_array(velocities)
+        self.angular_velocities = vec_array(omegas)
+        self.radii = wp.array(radii.astype(real), device=dev)
+        self.inv_mass = wp.array(inv_mass.astype(real), device=dev)
+        self.inv_inertia = wp.array(inv_inertia.astype(real), device=dev)
+        self.fixed = wp.array(fixed.astype(np.int32), device=dev)
+        self.force = zeros_vec(n)
+        self.torque = zeros_vec(n)
+        self.external_force = zeros_vec(n)
+        self.reference = vec_array(positions)
+        self.neighbor_count = wp.zeros(n, dtype=wp.int32, device=dev)
+        self.neighbors = wp.zeros((n, maxnb), dtype=wp.int32, device=dev)
+        self._neighbors_tmp = wp.zeros((n, maxnb), dtype=wp.int32, device=dev)
+        self.springs = zeros_vec((n, maxnb))
+        self._next_in_cell = wp.zeros(n, dtype=wp.int32, device=dev)
+        self.rebuild_flag = wp.ones(1, dtype=wp.int32, device=dev)
+        self.status = wp.zeros(2, dtype=wp.int32, device=dev)  # [non-finite state, neighbour overflow]
+        self.step_counter = wp.zeros(1, dtype=wp.int64, device=dev)
+        self.rebuild_counter = wp.zeros(1, dtype=wp.int64, device=dev)
+        self._hooks: list[Callable[[ParticleSystem], None]] = []
+        self._graphs: dict[tuple, object] = {}
+        self._grid: _Grid | None = None
+        self._heads = None
+        self._regrid(positions[:, 2].min(), positions[:, 2].max())
+
+    # ------------------------------------------------------------------ restart
+    def state(self) -> dict[str, np.ndarray]:
+        """Everything the future trajectory depends on, as numpy arrays (copies)."""
+        return {
+            "positions": self.positions.numpy(),
+            "velocities": self.velocities.numpy(),
+            "angular_velocities": self.angular_velocities.numpy(),
+            "radii": self.radii.numpy(),
+            "fixed": self.fixed.numpy().astype(bool),
+            "reference_positions": self.reference.numpy(),
+            "neighbor_count": self.neighbor_count.numpy(),
+            "neighbors": self.neighbors.numpy(),
+            "springs": self.springs.numpy(),
+            "rebuild_flag": self.rebuild_flag.numpy(),
+            "status": self.status.numpy(),
+            "step": self.step_counter.numpy(),
+            "rebuilds": self.rebuild_counter.numpy(),
+        }
+
+    @classmethod
+    def from_state(cls, params: DemParams, state: dict[str, np.ndarray], device: str = "cpu") -> ParticleSystem:
+        """A system that continues exactly where the one that produced ``state`` stood."""
+        system = cls(
+            params,
+            state["positions"],
+            state["radii"],
+            state["fixed"],
+            device=device,
+            velocities=state["velocities"],
+            angular_velocities=state["angular_velocities"],
+        )
+        maxnb = params.max_neighbors
+        if state["neighbors"].shape != (system.n, maxnb):
+            raise InputError(f"state neighbour lists have shape {state['neighbors'].shape}, params want ({system.n}, {maxnb})")
+        for name, array in (
+            ("positions", system.positions),
+            ("velocities", system.velocities),
+            ("angular_velocities", system.angular_velocities),
+            ("reference_positions", system.reference),
+            ("neighbor_count", system.neighbor_count),
+            ("neighbors", system.neighbors),
+            ("springs", system.springs),
+            ("rebuild_flag", system.rebuild_flag),
+            ("status", system.status),
+            ("step", system.step_counter),
+            ("rebuilds", system.rebuild_counter),
+        ):
+            array.assign(wp.array(np.ascontiguousarray(state[name]), dtype=array.dtype, device=system.device))
+        return system
+
+    # ------------------------------------------------------------------ hooks
+    def add_force_hook(self, fn: Callable[[ParticleSystem], None]) -> Callable[[ParticleSystem], None]:
+        """Call ``fn(system)`` every step once the positions are known, before the velocity update; it
+        must only launch Warp kernels that add to ``system.external_force`` (it is recorded into graphs,
+        so host-side values it reads are frozen at capture: keep changing inputs in device arrays)."""
+        self._hooks.append(fn)
+        self._graphs.clear()
+        return fn
+
+    def remove_force_hook(self, fn: Callable[[ParticleSystem], None]) -> None:
+        """Stop calling ``fn``."""
+        self._hooks.remove(fn)
+        self._graphs.clear()
+
+    def reset_graphs(self) -> None:
+        """Forget captured graphs (call after a hook changed which device arrays it uses)."""
+        self._graphs.clear()
+
+    # ------------------------------------------------------------------ stepping
+    @property
+    def step(self) -> int:
+        """Number of steps taken since the beginning (restarts included)."""
+        return int(self.step_counter.numpy()[0])
+
+    @property
+    def rebuilds(self) -> int:
+        """Number of neighbour-list builds so far."""
+        return int(self.rebuild_counter.numpy()[0])
+
+    def run(self, n_steps: int, graph: bool = True) -> None:
+        """Advance ``n_steps`` steps. With ``graph=True`` the steps are replayed from captured graphs
+        (CUDA graphs on a GPU, Warp's recorded command streams on the CPU) of up to GRAPH_STEPS steps."""
+        if n_steps < 0:
+            raise InputError(f"n_steps must be >= 0, got {n_steps}")
+        if n_steps == 0:
+            return
+        self._update_grid()
+        if not graph:
+            for _ in range(n_steps):
+                self._launch_step()
+        else:
+            full, rest = divmod(n_steps, GRAPH_STEPS)
+            if full:
+                g = self._graph(GRAPH_STEPS)
+                for _ in range(full):
+                    wp.capture_launch(g)
+            if rest:
+                wp.capture_launch(self._graph(rest))
+        self.check()
+
+    def _graph(self, n_steps: int):
+        key = (n_steps, tuple(id(h) for h in self._hooks))
+        if key not in self._graphs:
+            with wp.ScopedCapture(device=self.device) as capture:
+                for _ in range(n_steps):
+                    self._launch_step()
+            self._graphs[key] = capture.graph
+        return self._graphs[key]
+
+    def _launch_step(self) -> None:
+        for kernel, dim, inputs in self._before_hooks:
+            wp.launch(kernel, dim=dim, inputs=inputs, device=self.device)
+        for hook in self._hooks:
+            hook(self)
+        kernel, dim, inputs = self._integrate
+        wp.launch(kernel, dim=dim, inputs=inputs, device=self.device)
+
+    # ------------------------------------------------------------------ cell grid
+    def _update_grid(self) -> None:
+        """Re-fit the z extent of the cell grid when grains left it (results never depend on the grid:
+        neighbour rows are sorted by index)."""
+        z = self.positions.numpy()[:, 2]
+        lo, hi = float(z.min()), float(z.max())
+        cutoff = 2.0 * self._max_radius + self.params.skin
+        grid = self._grid
+        if lo < grid.z0 or hi > grid.z_top or (grid.z_top - grid.z0) > 2.0 * (hi - lo) + 8.0 * cutoff:
+            self._regrid(lo, hi)
+
+    def _regrid(self, z_lo: float, z_hi: float) -> None:
+        p = self.params
+        cutoff = 2.0 * self._max_radius + p.skin
+        nx = max(1, int(p.cell_x // cutoff))
+        ny = max(1, int(p.cell_y // cutoff))
+        z0 = z_lo - 2.0 * cutoff
+        nz = max(1, int(math.ceil((z_hi - z0) / cutoff)) + 2)
+        self._grid = _Grid((nx / p.cell_x, ny / p.cell_y, 1.0 / cutoff), z0, (nx, ny, nz))
+        self._heads = wp.full(nx * ny * nz, -1, dtype=wp.int32, device=self.device)
+        self._bind_launches()
+        self._graphs.clear()
+
+    def _bind_launches(self) -> None:
+        p, k, g = self.params, self._k, self._grid
+        r = getattr(wp, p.dtype)
+        vec3 = k.vec3
+        inv_w, z0, dims = vec3(*g.inv_w), r(g.z0), wp.vec3i(*g.dims)
+        lx, ly = r(p.cell_x), r(p.cell_y)
+        dt = r(p.time_step)
+        n = self.n
+        law = (r(p.stiffness_n), r(p.damping_factor), r(p.stiffness_t), r(p.friction), dt)
+        self._law_inputs = [lx, ly, *law]
+        self._before_hooks = [
+            (k.link_cells, n, [self.positions, self.rebuild_flag, inv_w, z0, dims, self._heads, self._next_in_cell]),
+            (
+                k.build_neighbors,
+                n,
+                [
+                    self.positions, self.radii, self.fixed, self.rebuild_flag, inv_w, z0, dims, self._heads,
+                    self._next_in_cell, lx, ly, r(p.skin), self.neighbor_count, self.neighbors,
+                    self._neighbors_tmp, self.springs, self.reference, self.status[1:],
+                ],
+            ),
+            (
+                k.contact_forces,
+                n,
+                [
+                    self.positions, self.velocities, self.angular_velocities, self.radii, self.inv_mass,
+                    self.fixed, self.neighbor_count, self.neighbors, self.springs, *self._law_inputs,
+                    self.force, self.torque, self._heads, self.rebuild_flag, self.rebuild_counter,
+                ],
+            ),
+        ]
+        self._integrate = (
+            k.integrate,
+            n,
+            [
+                self.positions, self.velocities, self.angular_velocities, self.force, self.torque,
+                self.external_force, self.inv_mass, self.inv_inertia, self.fixed, self.reference,
+                vec3(*p.gravity), dt, lx, ly, r((0.5 * p.skin) ** 2), self.rebuild_flag, self.status,
+                self.step_counter,
+            ],
+        )
+
+    # ------------------------------------------------------------------ diagnostics
+    def check(self) -> None:
+        """Raise :class:`SimulationError` if the state became non-finite or a neighbour row overflowed."""
+        nonfinite, overflow = self.status.numpy()
+        if nonfinite:
+            state = np.concatenate([self.positions.numpy(), self.velocities.numpy()], axis=1)
+            bad = int(np.flatnonzero(~np.all(np.isfinite(state), axis=1))[0])
+            raise SimulationError(f"non-finite position or velocity at step {self.step}, particle {bad}")
+        if overflow:
+            raise SimulationError(
+                f"neighbour list overflow by step {self.step}: more than max_neighbors={self.params.max_neighbors} "
+                "grains within reach of one grain (raise max_neighbors or check the overlaps)"
+            )
+
+    def contacts(self) -> Contacts:
+        """The touching pairs with their forces, branch vectors and contact points (numpy arrays)."""
+        n, maxnb, dev, vec3 = self.n, self.params.max_neighbors, self.device, self._k.vec3
+        force = wp.zeros((n, maxnb), dtype=vec3, device=dev)
+        branch = wp.zeros((n, maxnb), dtype=vec3, device=dev)
+        overlap = wp.zeros((n, maxnb), dtype=getattr(wp, self.params.dtype), device=dev)
+        owner = wp.zeros((n, maxnb), dtype=wp.int32, device=dev)
+        wp.launch(
+            self._k.contact_report,
+            dim=(n, maxnb),
+            inputs=[
+                self.positions, self.velocities, self.angular_velocities, self.radii, self.inv_mass,
+                self.fixed, self.neighbor_count, self.neighbors, self.springs, *self._law_inputs,
+                force, branch, overlap, owner,
+            ],
+            device=dev,
+        )
+        mask = owner.numpy().astype(bool)
+        rows, slots = np.nonzero(mask)
+        b = branch.numpy()[mask].astype(np.float64)
+        delta = overlap.numpy()[mask].astype(np.float64)
+        x = self.positions.numpy()[rows].astype(np.float64)
+        r = self.radii.numpy()[rows].astype(np.float64)
+        unit = b / np.linalg.norm(b, axis=1)[:, None]
+        return Contacts(
+            i=rows.astype(np.int64),
+            j=self.neighbors.numpy()[rows, slots].astype(np.int64),
+            force=force.numpy()[mask].astype(np.float64),
+            branch=b,
+            contact_point=x + (r - 0.5 * delta)[:, None] * unit,
+            overlap=delta,
+        )
+
+    def max_overlap(self) -> float:
+        """Largest overlap of a touching pair relative to the diameter (0 when nothing touches)."""
+        overlap = self.contacts().overlap
+        return float(overlap.max() / self.params.diameter) if len(overlap) else 0.0
+
+    def kinetic_energy(self) -> float:
+        """Translational plus rotational kinetic energy of the mobile grains (J)."""
+        v = self.velocities.numpy().astype(np.float64)
+        w = self.angular_velocities.numpy().astype(np.float64)
+        return float(0.5 * np.sum(self._mass * np.sum(v * v, axis=1)) + 0.5 * np.sum(self._inertia * np.sum(w * w, axis=1)))
+
+    def has_nan(self) -> bool:
+        """True when a position or velocity is not finite."""
+        return bool(self.status.numpy()[0]) or not (
+            np.all(np.isfinite(self.positions.numpy())) and np.all(np.isfinite(self.velocities.numpy()))
+        )
+
+    def memory_bytes(self) -> int:
+        """Device memory held by the per-particle, per-contact and cell arrays (bytes)."""
+        arrays = [
+            self.positions, self.velocities, self.angular_velocities, self.radii, self.inv_mass,
+            self.inv_inertia, self.fixed, self.force, self.torque, self.external_force, self.reference,
+            self.neighbor_count, self.neighbors, self._neighbors_tmp, self.springs, self._next_in_cell,
+            self._heads,
+        ]
+        return int(sum(a.capacity for a in arrays))

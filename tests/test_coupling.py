@@ -1,0 +1,197 @@
+"""The coupled EL simulation: forces on a grain, conservative averaging, momentum exchange, rest below
+threshold, bit-exact resume, failure handling."""
+
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bedload import laws
+from bedload.case import case_from_dict
+from bedload.coarse import SliceGrid, sliced_volumes
+from bedload.coupling.averaging import ProfileTransfer, particle_profiles
+from bedload.coupling.operations import HealthCheck, TimeSeries
+from bedload.coupling.run import run_case
+from bedload.coupling.simulation import CoupledSimulation, dem_params
+from bedload.dem import ParticleSystem
+from bedload.errors import SimulationError
+from bedload.fluid import FluidColumn
+from bedload.io.checkpoint import load_state
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = {"name": "small", "channel": {"cell_length": 4, "cell_width": 4, "mobile_layers": 3, "water_depth": 6},
+         "numerics": {"max_spinup_duration": 0.3, "averaging_duration": 0.3, "checkpoint_period": 0.2,
+                      "sample_period": 0.05}}
+
+
+def small_case(**updates):
+    data = {k: dict(v) if isinstance(v, dict) else v for k, v in SMALL.items()}
+    for section, values in updates.items():
+        data.setdefault(section, {}).update(values)
+    return case_from_dict(data)
+
+
+def single_grain_simulation(case, z_grain, velocity):
+    """One mobile grain in the middle of the column above a single fixed one far below."""
+    params = dem_params(case)
+    d = case.d
+    positions = np.array([[0.5 * params.cell_x, 0.5 * params.cell_y, z_grain], [0.1 * d, 0.1 * d, 0.5 * d]])
+    system = ParticleSystem(params, positions, 0.5 * d, [False, True], velocities=[velocity, [0, 0, 0]])
+    fluid = FluidColumn.from_case(case)
+    fluid.u = 2.0 * fluid.z / fluid.height   # a known linear profile (m/s)
+    sim = CoupledSimulation(case, system, fluid)
+    sim._phi_nodes = np.full(fluid.z.size, 0.2)
+    sim._upload_fluid()
+    return sim, fluid
+
+
+def test_drag_and_buoyancy_on_one_grain_follow_the_laws():
+    case = small_case()
+    z_grain = 0.6 * case.free_surface
+    v = np.array([0.3, -0.1, 0.05])
+    sim, fluid = single_grain_simulation(case, z_grain, v)
+    for hook in sim.system._hooks:
+        hook(sim.system)
+    force = sim.system.external_force.numpy()[0]
+    u = np.interp(z_grain, fluid.z, fluid.u)
+    f = case.fluid
+    expected_drag = laws.drag_force(np.array([u, 0, 0]) - v, case.d, f.density, f.viscosity, 0.2, case.drag_law)
+    buoyancy = f.density * math.pi * case.d**3 / 6 * 9.81 * math.cos(case.channel.slope)
+    assert force[:2] == pytest.approx(expected_drag[:2], rel=1e-12)
+    assert force[2] == pytest.approx(expected_drag[2] + buoyancy, rel=1e-12)
+    assert sim._drag_x.numpy()[0] == pytest.approx(expected_drag[0], rel=1e-12)
+
+
+def test_slice_to_fluid_transfer_conserves_integrals():
+    grid = SliceGrid.from_bounds(0.0, 0.1, 0.0002, 0.06, 0.06)
+    z_nodes = np.linspace(0.0, 0.1, 61)
+    transfer = ProfileTransfer(grid, z_nodes)
+    rng = np.random.default_rng(3)
+    values = rng.random(grid.n)
+    nodal = transfer.density(values)
+    assert np.sum(nodal * transfer.widths) == pytest.approx(np.sum(values) * grid.dz, rel=1e-13)
+    assert transfer.average(np.full(grid.n, 0.37)) == pytest.approx(np.full(61, 0.37), rel=1e-13)
+
+
+def test_fluid_receives_exactly_the_drag_the_grains_felt():
+    """Momentum exchange: what the fluid loses at the velocity the grains saw is what they gained."""
+    case = small_case()
+    sim = CoupledSimulation.create(case, log=lambda line: None)
+    sim.system.run(sim.steps_per_period)
+    sim._steps_accumulated = sim.steps_per_period
+    drag_per_grain = sim._drag_x.numpy() / sim.steps_per_period      # time-averaged (N)
+    pos = sim.system.positions.numpy()
+    radii = sim.system.radii.numpy()
+    share = sliced_volumes(sim.grid, pos[:, 2], radii).fractions.sum(axis=1)  # part of each grain in the fluid
+    total_on_grains = np.sum(drag_per_grain * share) / sim.grid.area   # Pa
+    u_old = sim.fluid.u.copy()
+    sim.fluid_update()
+    # reconstruct the implicit drag term the fluid used and evaluate it at the old velocity
+    phi = sim.last["phi_nodes"]
+    _, prof = particle_profiles(sim.grid, pos[:, 2], radii, sim.last["velocities"], drag_per_grain,
+                               np.ones_like(drag_per_grain))
+    drag_nodes = sim.transfer.density(prof["drag_density"])
+    lost_by_fluid = np.sum(drag_nodes * sim.transfer.widths)
+    assert lost_by_fluid == pytest.approx(total_on_grains, rel=1e-12)
+    assert np.all(np.isfinite(sim.fluid.u)) and phi.max() <= 0.9
+    assert not np.array_equal(u_old, sim.fluid.u)
+
+
+def test_bed_below_threshold_stays_at_rest(tmp_path):
+    case = small_case(channel={"water_depth": 3.0, "slope": 0.01})   # theta ~ 0.02 (depth-slope)
+    path = tmp_path / "rest.toml"
+    path.write_text(case.to_toml())
+    sim = CoupledSimulation.create(case, log=lambda line: None)
+    start = sim.system.positions.numpy().copy()
+    sim.add(TimeSeries())
+    sim.run(until=0.4)
+    qs_star = np.asarray(sim.series["qs_star"])
+    # the rigid bed only vibrates elastically (Qs* of either sign, ~1e-4); no net transport, no grain moves
+    assert abs(np.mean(qs_star[len(qs_star) // 2:])) < 2e-5
+    moved = sim.system.positions.numpy() - start
+    moved[:, 0] -= np.round(moved[:, 0] / sim.system.params.cell_x) * sim.system.params.cell_x
+    assert np.max(np.linalg.norm(moved, axis=1)) < 0.01 * case.d
+
+
+@pytest.fixture(scope="module")
+def case_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("case") / "small.toml"
+    path.write_text(small_case().to_toml())
+    return path
+
+
+def test_resume_is_bit_for_bit(case_file, tmp_path):
+    straight, _ = run_case(case_file, tmp_path / "a", until=0.4)
+    run_case(case_file, tmp_path / "b", until=0.2)
+    resumed, _ = run_case(None, tmp_path / "b", resume=True, until=0.4)
+    a, b = load_state(tmp_path / "a/checkpoint.npz"), load_state(tmp_path / "b/checkpoint.npz")
+    assert set(a) == set(b)
+    differing = [k for k in a if k != "clock/wall_time" and not np.array_equal(a[k], b[k])]
+    assert differing == []
+    assert straight.series["qs_star"] == resumed.series["qs_star"]
+
+
+def test_complete_run_writes_profiles_with_units(case_file, tmp_path):
+    import xarray as xr
+
+    sim, written = run_case(case_file, tmp_path / "run")
+    assert sim.phase == "done"
+    ds = xr.open_dataset(written["profiles"])
+    for name in ("phi", "vx_p", "vx_f", "reynolds_stress", "viscous_stress", "drag_density", "sigma_kin",
+                 "sigma_con", "qs", "qs_star", "shields"):
+        assert "units" in ds[name].attrs and "long_name" in ds[name].attrs, name
+        assert name + "_stderr" in ds
+    assert "case" in ds.attrs and "bedload_version" in ds.attrs
+    # the solid volume on the slices is the volume of the grains inside the domain (fixed ones poke below 0)
+    pos = sim.system.positions.numpy()
+    grains = sliced_volumes(sim.grid, pos[:, 2], sim.system.radii.numpy()).inside_volume.sum()
+    assert float(ds.phi.sum()) * sim.grid.dz * sim.grid.area == pytest.approx(grains, rel=1e-9)
+    ts = xr.open_dataset(written["timeseries"])
+    assert ts.sizes["time"] == sim.period
+    with pytest.raises(Exception, match="already holds a run"):
+        run_case(case_file, tmp_path / "run")
+
+
+def test_overlap_stops_the_run_naming_step_and_particle(tmp_path):
+    """The health check (every fluid period) refuses an overlap above 5 % of d, after saving the state."""
+    case = small_case()
+    sim = CoupledSimulation.create(case, log=lambda line: None)
+    sim.checkpoint_path = tmp_path / "checkpoint.npz"
+    pos = sim.system.positions.numpy()
+    mobile = np.flatnonzero(~sim.system_fixed)
+    pos[mobile[1]] = pos[mobile[0]] + np.array([0.0, 0.0, 0.9 * case.d])   # 10 % overlap
+    sim.system.positions.assign(pos)
+    sim.system.rebuild_flag.fill_(1)
+    sim.system.run(1)
+    sim.fluid_update()
+    with pytest.raises(SimulationError, match=r"step \d+ .*overlap 0\.\d+ d between particles \d+ and \d+"):
+        HealthCheck().act(sim)
+    assert (tmp_path / "failed_checkpoint.npz").exists()
+
+
+def test_nan_stops_the_run(tmp_path):
+    case = small_case()
+    sim = CoupledSimulation.create(case, log=lambda line: None)
+    sim.checkpoint_path = tmp_path / "checkpoint.npz"
+    vel = sim.system.velocities.numpy()
+    mobile = np.flatnonzero(~sim.system_fixed)
+    vel[mobile[3], 0] = np.nan
+    sim.system.velocities.assign(vel)
+    sim.add(HealthCheck())
+    with pytest.raises(SimulationError, match="particle"):
+        sim.run(until=0.02)
+
+
+def test_cli_refuses_bad_case_before_writing(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[channel]\nslope = '3 kg'\n")
+    out = tmp_path / "run"
+    result = subprocess.run([sys.executable, "-m", "bedload", "run", str(bad), "--out", str(out)],
+                            capture_output=True, text=True)
+    assert result.returncode == 2
+    assert "channel.slope" in result.stderr and result.stderr.strip().count("\n") == 0
+    assert not out.exists()
