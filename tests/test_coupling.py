@@ -106,15 +106,16 @@ def test_bed_below_threshold_stays_at_rest(tmp_path):
     path = tmp_path / "rest.toml"
     path.write_text(case.to_toml())
     sim = CoupledSimulation.create(case, log=lambda line: None)
-    start = sim.system.positions.numpy().copy()
     sim.add(TimeSeries())
+    sim.run(until=0.2)                   # the deposited bed settles under the tilted gravity and the flow
+    start = sim.system.positions.numpy().copy()
     sim.run(until=0.4)
     qs_star = np.asarray(sim.series["qs_star"])
     # the rigid bed only vibrates elastically (Qs* of either sign, ~1e-4); no net transport, no grain moves
     assert abs(np.mean(qs_star[len(qs_star) // 2:])) < 2e-5
     moved = sim.system.positions.numpy() - start
     moved[:, 0] -= np.round(moved[:, 0] / sim.system.params.cell_x) * sim.system.params.cell_x
-    assert np.max(np.linalg.norm(moved, axis=1)) < 0.01 * case.d
+    assert np.max(np.linalg.norm(moved, axis=1)) < 0.005 * case.d
 
 
 @pytest.fixture(scope="module")
