@@ -116,6 +116,28 @@ def run_command(
         console.print(f"stopped at t = {sim.time:.2f} s; continue with: bedload run --out {out} --resume")
 
 
+@app.command()
+@user_errors
+def bench(
+    n: Optional[list[int]] = typer.Option(None, "--n", help="Particle counts (repeat the option); "
+                                          "default 1000 10000 100000."),
+    device: str = typer.Option("cpu", "--device", help="cpu or cuda."),
+    steps: Optional[int] = typer.Option(None, "--steps", min=1, help="Timed steps per N (default: by N)."),
+    json_file: Optional[Path] = typer.Option(None, "--json", help="Also write the records as JSON."),
+):
+    """DEM throughput in particle-steps per second on a dense sheared bed (see docs/commands/bench.md)."""
+    if device not in ("cpu", "cuda"):
+        raise InputError(f"--device: must be cpu or cuda (got {device!r})")
+    ns = n or [1000, 10000, 100000]
+    if any(value < 100 for value in ns):
+        raise InputError(f"--n: particle counts must be >= 100 (got {ns})")
+    from bedload.dem.bench import format_table, run_benchmark
+
+    results = run_benchmark(ns, device=device, steps=steps, json_path=json_file,
+                            progress=lambda line: err_console.print(line, markup=False))
+    typer.echo(format_table(results))
+
+
 def run() -> None:  # pragma: no cover - entry point for python -m bedload
     app(prog_name="bedload")
 
