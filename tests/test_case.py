@@ -42,7 +42,7 @@ def test_units_are_converted():
 
 @pytest.mark.parametrize("data, needle", [
     ({"particles": {"diameter": -0.006}}, "particles.diameter"),
-    ({"particles": {"diameter": "6 kg"}}, "not a length unit"),
+    ({"particles": {"diameter": "6 kg"}}, "not a unit of length"),
     ({"particles": {"colour": "red"}}, "unknown key 'particles.colour'"),
     ({"rheology": {"phi_max": 0.8}}, "allowed (0, 0.74]"),
     ({"fluid": {"mixing_phi_max": 0.75}}, "fluid.mixing_phi_max"),
