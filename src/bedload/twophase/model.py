@@ -305,6 +305,21 @@ class _Problem:
         res[0::3], res[1::3], res[2::3] = res_f, res_s, res_c
         return res, ab, beta, (res_f, res_s, res_c)
 
+    def target_phi(self, m_edges, tau, p_faces):
+        """phi(I_reg^-1(tau_p/P_p)) at the solid points, tau_p and P_p linear in m between the faces."""
+        mf = m_edges[1:-1]
+        loaded = (p_faces > 0) & (mf > 0)
+        mf, tf, pf = mf[loaded][::-1], tau[loaded][::-1], p_faces[loaded][::-1]
+        if mf.size == 0:
+            return np.full(self.m.size, self.rheology.phi_max)
+        mm = np.concatenate(([0.0], mf))
+        t = np.interp(self.m, mm, np.concatenate(([0.0], tf)))
+        p = np.interp(self.m, mm, np.concatenate(([0.0], pf)))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mu = np.where(self.m > mf[0], t / p, tf[0] / pf[0])
+        mu = np.minimum(np.abs(mu), self.mu_cap)
+        return self.rheology.phi(inertial_from_regularised_friction(self.rheology, mu, self.reg))
+
     @property
     def stress_scale(self) -> float:
         """g sin(a) (rho_f h + rho_p V) / rho_ref: the total shear stress at the bottom (m^2/s^2)."""
@@ -317,7 +332,7 @@ class _Problem:
         return float(np.max(np.abs(res_f)) / sc), float(np.max(np.abs(res_s)) / sc), \
             float(np.max(np.abs(res_c)) / vs), beta
 
-    def step(self, phi, p_faces, ud, x_old, dt, tol=1e-11, max_iterations=15):
+    def step(self, phi, p_faces, ud, x_old, dt, tol=1e-11, max_iterations=60):
         """One backward-Euler pseudo-time step (dt None: steady) solved by Newton; None if it failed."""
         x = x_old.copy()
         sc = self.stress_scale
@@ -361,7 +376,7 @@ class _Problem:
 
 def solve(case, cells: int | None = None, suspension: bool = True, fluid: bool = True, *,
           tol: float = 1e-9, max_iterations: int = 3000, relaxation: float = 0.5,
-          m_points: int = 400, initial: TwoPhaseSolution | None = None, verbose=False) -> TwoPhaseSolution:
+          m_points: int = 400, growth: float = 1.3, initial: TwoPhaseSolution | None = None, verbose=False) -> TwoPhaseSolution:
     """Steady uniform EE solution of ``case`` (see the module docstring and docs/twophase.md)."""
     prob = _Problem(case, cells, suspension, fluid, m_points)
     m = prob.m
@@ -399,14 +414,14 @@ def solve(case, cells: int | None = None, suspension: bool = True, fluid: bool =
         x = new
         u, v = x[0::3], x[1::3]
         res_f, res_s, res_c, beta = prob.steady_residual(phi, p_faces, ud, x)
-        # target phi = phi(I) from the shear rate of the current velocity
-        loaded = p_faces > 0
-        inertial = np.abs(np.diff(v) / prob.dz) * prob.d * np.sqrt(prob.rho_p / np.where(loaded, p_faces, 1.0))
-        inertial = np.minimum(inertial, prob.i_cap)
-        phi_t = prob.rheology.phi(inertial[loaded])
-        target = np.interp(zm, zf[loaded], phi_t)
+        # target phi(m) = phi(I(mu)) with mu = tau_p / P_p interpolated in m between the fluid faces
+        target = prob.target_phi(m_edges, x[2::3][:-1], p_faces)
         change = target - phim
-        res_phi = float(np.max(np.abs(change)) / phi_max)
+        # residual of the solid distribution: change of the bed-height map z(m) it implies (relative to
+        # the bed height), an integral measure that is insensitive to a vanishing mass at the very top
+        inv_t = 1.0 / np.maximum(target, 1e-12)
+        z_t = np.concatenate((np.cumsum((0.5 * (inv_t[1:] + inv_t[:-1]) * dm)[::-1])[::-1], [0.0]))
+        res_phi = float(np.max(np.abs(z_t - zm)) / zm[0])
         if prob.suspension:
             j, _ = prob.drift_flux(phi, u)
             with np.errstate(invalid="ignore", divide="ignore"):
@@ -417,16 +432,69 @@ def solve(case, cells: int | None = None, suspension: bool = True, fluid: bool =
         else:
             res_ud = 0.0
         residual = max(res_f, res_s, res_c, res_phi, res_ud)
+        if verbose and it % 50 == 0:
+            k = int(np.argmax(np.abs(change)))
+            print("   ", k, f"z/d {zm[k]/prob.d:.3f} phim {phim[k]:.3f} tgt {target[k]:.3f} ztop {zm[0]/prob.d:.3f}",
+                  np.round(phim[:k+3], 3), np.round(target[:k+3], 3))
         if verbose and (it < 20 or it % 50 == 0):
             print(it, f"{residual:.2e} f {res_f:.2e} s {res_s:.2e} c {res_c:.2e} phi {res_phi:.2e} ud {res_ud:.2e} dt {dt:.2e}")
         if residual < tol:
             break
         phim = np.clip(phim + relaxation * change, 1e-6, phi_max)
-        if res_prev is not None:
-            dt *= min(max(res_prev / residual, 0.5), 2.0)
-        res_prev = residual
+        dt *= growth
     else:
         raise ConvergenceError(f"twophase: no convergence in {max_iterations} iterations "
                                f"(relative residual {residual:.3e} > {tol:.1e})")
-    return prob, dict(x=x, zm=zm, u=u, v=v, beta=beta, phi=phi, p_faces=p_faces, ud=ud, it=it, phim=phim,
-                      residual=residual)
+    return _finish(prob, x, zm, phim, phi, p_faces, ud, beta, it, residual, dt)
+
+
+def _finish(prob, x, zm, phim, phi, p_faces, ud, beta, iterations, residual, dt) -> TwoPhaseSolution:
+    """Package the converged state; refuse it if it relies on the continuation beyond mu_cap."""
+    u, v, tau = x[0::3], x[1::3], x[2::3][:-1]
+    loaded = p_faces > 0
+    pp = np.where(loaded, p_faces, 1.0)
+    _, _, inertial_c = prob.shear_rate(tau, pp)
+    if np.any(loaded & (inertial_c > prob.i_cap * (1.0 + 1e-9))):
+        if np.isfinite(prob.rheology.max_inertial):
+            raise ConvergenceError(
+                "twophase: no steady state with a dilute top for this rheology: the linear phi(I) = phi_max - a I "
+                f"vanishes at I = phi_max/a = {prob.rheology.max_inertial:.3g} while the granular pressure is "
+                "still positive, and the stress ratio tau_p/P_p needed to carry the fluid shear exceeds "
+                f"mu(phi_max/a) = {prob.mu_cap:.3f}; use the bedload phi(I) (preset = \"bedload\")")
+        raise ConvergenceError(f"twophase: the inertial number exceeds {prob.i_cap:.0e} (mu -> mu_2): no steady "
+                               "bedload state (the grains would be carried into suspension)")
+    if zm[0] > prob.h * (1.0 - 1e-12):
+        raise ConvergenceError("twophase: the solid phase reaches the free surface: no steady bedload state")
+    res_f, res_s, res_c, beta = prob.steady_residual(phi, p_faces, ud, x)
+    column = prob.column
+    if prob.fluid_on:
+        visc, reyn = column.stresses(phi, u)
+    else:
+        visc = reyn = np.zeros(prob.z.size - 1)
+    zf = 0.5 * (prob.z[1:] + prob.z[:-1])
+    # mixture balance on the faces: S + R + tau_p = g sin a [rho_f (h - z) + (rho_p - rho_f) int_z^h phi]
+    m_faces = np.interp(zf, zm[::-1], prob.m[::-1], left=prob.volume, right=0.0)
+    rhs = prob.g * prob.sin_a * (prob.rho_f * (prob.h - zf) + (prob.rho_p - prob.rho_f) * m_faces)
+    mix = float(np.max(np.abs(visc + reyn + tau - rhs)) / (prob.stress_scale * prob.rho_ref))
+    to_nodes = lambda f: np.interp(prob.z, zf, f)  # noqa: E731
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mu_f = np.where(loaded, tau / pp, np.nan)
+        i_f = np.where(loaded, inertial_dry(np.diff(v) / prob.dz, prob.d, prob.rho_p, pp), np.nan)
+    rho_f = prob.case.fluid.density
+    qs = transport_rate(prob.z, phi, v)
+    qs_star = float(einstein_number(qs, prob.d, prob.rho_p, rho_f))
+    shields = float(np.max(reyn) / ((prob.rho_p - rho_f) * prob.g * prob.d)) if prob.fluid_on else 0.0
+    grad = np.diff(v) / prob.dz
+    return TwoPhaseSolution(
+        z=prob.z.copy(), phi=phi, vx_p=v.copy(), vx_f=u.copy(), p_p=to_nodes(p_faces), tau_p=to_nodes(tau),
+        mu=to_nodes(np.nan_to_num(mu_f, nan=0.0)), I_dry=to_nodes(np.nan_to_num(i_f, nan=0.0)),
+        shear_rate=to_nodes(grad), reynolds_stress=to_nodes(reyn), viscous_stress=to_nodes(visc),
+        drift_velocity=ud.copy(), qs=qs, qs_star=qs_star, shields=shields,
+        residual=float(max(residual, res_f, res_s, res_c)), iterations=iterations, fluid_residual=res_f,
+        solid_residual=max(res_s, res_c), mixture_residual=mix, solid_volume=float(np.trapezoid(phi, prob.z)),
+        bed_surface=float(zm[0]), water_depth_d=prob.case.channel.water_depth, z_faces=zf,
+        faces=dict(tau_p=tau, p_p=p_faces, mu=mu_f, I_dry=i_f, reynolds_stress=reyn, viscous_stress=visc,
+                   shear_rate=grad),
+        solid=dict(m=prob.m.copy(), z=zm.copy(), phi=phim.copy()),
+        state=dict(x=x.copy(), phim=phim.copy(), dt=dt, cells=prob.cells),
+    )
