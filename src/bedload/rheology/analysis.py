@@ -1,0 +1,365 @@
+"""Rheology points and the mixture momentum balance of one Euler-Lagrange run (``RUN/analysis.nc``).
+
+From the time-averaged slice profiles of ``RUN/profiles.nc`` (``bedload.coupling.outputs``) this module
+derives, on the same ``z`` coordinate (formulas, paper equation labels and conventions: docs/rheology.md):
+
+- the granular stresses ``tau_p = sigma_xz``, ``p_p = -sigma_zz`` of sigma = sigma_kin + sigma_con
+  (paper eq. stressTensor; sign conventions of :mod:`bedload.coarse.stress`), ``mu = tau_p / p_p``;
+- the shear rate ``d<v_x>^s/dz`` by a local least-squares line over a window of slices;
+- the dimensionless numbers I_dry, I_turb, I_visc, St, r of :mod:`bedload.laws.dimensionless`
+  (paper eqs. Ieq, Steq, req and section 3.2), with C_D = 0.44 (1 - phi)^-3.1;
+- the streamwise mixture momentum balance integrated from z to the free surface h (paper appendix,
+  eq. mixtureXZ_INT): tau_p + R_xz + S_xz against g sin(a) [rho_f (h - z) + (rho_p - rho_f) int_z^h phi dz'].
+
+Standard errors are propagated to first order from the ``NAME_stderr`` of the profiles, treating the
+errors of different profiles and of different slices as independent (see docs/rheology.md for what that
+neglects).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+import bedload
+from bedload.case import Case, case_from_dict
+from bedload.coarse import pressure, shear_stress
+from bedload.constants import GRAVITY
+from bedload.errors import InputError
+from bedload.io.atomic import write_netcdf
+from bedload.laws import dimensionless as dl
+
+__all__ = [
+    "PHI_MIN",
+    "SHEAR_WINDOW",
+    "DENSE_PHI",
+    "analyze_profiles",
+    "analyze_run",
+    "write_analysis",
+    "load_profiles",
+    "run_case",
+    "shear_rate_profile",
+    "slope_term_profile",
+    "balance_summary",
+]
+
+PHI_MIN = 0.05
+"""Slices with phi below this carry NaN rheology (mu, shear_rate, I_*, St, r): there the time-averaged
+solid velocity and stresses come from a few grains, and slices are often empty in a sample (which biases
+the sample-averaged <v_x>^s towards 0)."""
+
+SHEAR_WINDOW = 1.0 / 3.0
+"""Width, in particle diameters, of the window of slices over which the shear rate is fitted."""
+
+DENSE_PHI = 0.3
+"""phi above which a slice counts as 'bed' in the momentum-balance summary (the granular surface z_s is
+the highest slice with phi >= DENSE_PHI)."""
+
+
+# ---------------------------------------------------------------------------------------------------------
+# inputs
+# ---------------------------------------------------------------------------------------------------------
+
+def _check_run_dir(run_dir) -> Path:
+    run_dir = Path(run_dir)
+    if not run_dir.exists():
+        raise InputError(f"run directory {str(run_dir)!r} does not exist (give a directory written by `bedload run`)")
+    if not run_dir.is_dir():
+        raise InputError(f"run {str(run_dir)!r} is not a directory (give a directory written by `bedload run`)")
+    if not (run_dir / "profiles.nc").is_file():
+        raise InputError(f"run {str(run_dir)!r} is not complete: no profiles.nc (finish it with `bedload run --resume`)")
+    return run_dir
+
+
+def load_profiles(run_dir) -> xr.Dataset:
+    """``RUN/profiles.nc`` loaded into memory (the file is closed again); InputError if it is missing."""
+    run_dir = _check_run_dir(run_dir)
+    path = run_dir / "profiles.nc"
+    try:
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            return ds.load()
+    except Exception as exc:  # unreadable / truncated file
+        raise InputError(f"{path}: cannot read the profiles ({type(exc).__name__}: {exc})") from None
+
+
+def run_case(profiles: xr.Dataset) -> Case:
+    """The resolved case stored in the ``case`` global attribute of a profiles or analysis dataset."""
+    text = profiles.attrs.get("case")
+    if not text:
+        raise InputError("profiles.nc has no 'case' global attribute (not written by `bedload run`)")
+    return case_from_dict(tomllib.loads(text), source="profiles.nc case attribute")
+
+
+# ---------------------------------------------------------------------------------------------------------
+# profile operations
+# ---------------------------------------------------------------------------------------------------------
+
+def shear_rate_profile(z, v, v_stderr=None, window: float | None = None):
+    """Shear rate dv/dz (1/s) by a least-squares straight line through the slices within +-window/2.
+
+    ``window`` is the full width in m (None: three slices; at least three slices are used; near the ends
+    of the grid the window is truncated to the slices available). Returns (gamma, stderr) where stderr comes from
+    ``v_stderr`` (independent slices; NaN when not given).
+    """
+    z = np.asarray(z, dtype=float)
+    v = np.asarray(v, dtype=float)
+    n = z.size
+    dz = float(np.median(np.diff(z))) if n > 1 else 1.0
+    half = 1 if window is None else max(1, int(round(0.5 * window / dz)))
+    gamma = np.full(n, np.nan)
+    se = np.full(n, np.nan)
+    s = None if v_stderr is None else np.asarray(v_stderr, dtype=float)
+    for k in range(n):
+        lo, hi = max(0, k - half), min(n, k + half + 1)
+        zz = z[lo:hi]
+        if zz.size < 2:
+            continue
+        dzz = zz - zz.mean()
+        sxx = float(np.sum(dzz * dzz))
+        c = dzz / sxx
+        gamma[k] = float(np.sum(c * v[lo:hi]))
+        if s is not None:
+            se[k] = float(np.sqrt(np.sum((c * s[lo:hi]) ** 2)))
+    return gamma, se
+
+
+def upper_integral(z, values, dz: float, top: float):
+    """int_z^top f dz' at each slice centre z for a piecewise-constant f on slices of thickness dz.
+
+    The slice containing z contributes its upper half; slices entirely above ``top`` contribute nothing,
+    a slice cut by ``top`` only its part below."""
+    z = np.asarray(z, dtype=float)
+    f = np.asarray(values, dtype=float)
+    upper_edge = np.minimum(z + 0.5 * dz, top)
+    own = np.clip(upper_edge - z, 0.0, None)                    # part of the own slice above its centre
+    lengths = np.clip(upper_edge - (z - 0.5 * dz), 0.0, None)   # part of each slice below top
+    above = np.concatenate((np.cumsum((f * lengths)[::-1])[::-1][1:], [0.0]))
+    return f * own + above
+
+
+def slope_term_profile(z, phi, dz, h, rho_p, rho_f, slope, g=GRAVITY, phi_stderr=None):
+    """g sin(a) [rho_f (h - z) + (rho_p - rho_f) int_z^h phi dz'] (Pa), paper eq. mixtureXZ_INT.
+
+    Returns (term, stderr); the stderr treats the slices' phi errors as independent."""
+    z = np.asarray(z, dtype=float)
+    gs = g * math.sin(slope)
+    integral = upper_integral(z, phi, dz, h)
+    term = gs * (rho_f * np.clip(h - z, 0.0, None) + (rho_p - rho_f) * integral)
+    if phi_stderr is None:
+        return term, np.full_like(term, np.nan)
+    var = upper_integral(z, np.asarray(phi_stderr, dtype=float) ** 2, dz * 1.0, h) * dz  # sum (s dz)^2
+    return term, gs * (rho_p - rho_f) * np.sqrt(var)
+
+
+def _rel(se, value):
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.asarray(se, dtype=float) / np.abs(np.asarray(value, dtype=float))
+
+
+def _se_or_nan(ds: xr.Dataset, name: str, shape) -> np.ndarray:
+    key = name + "_stderr"
+    return ds[key].values.astype(float) if key in ds else np.full(shape, np.nan)
+
+
+def balance_summary(z, phi, residual, slope_term, d, free_surface, rough_top=None, dense_phi=DENSE_PHI):
+    """Max |residual| / slope term in the bed (rough-bottom top <= z < z_s) and in the flow
+    (z_s <= z <= h - d), z_s the highest slice with phi >= dense_phi; also max |residual| relative to the
+    slope term at the bottom of the bed (the total load), over both regions. Returns a dict of floats."""
+    z = np.asarray(z, dtype=float)
+    phi = np.asarray(phi, dtype=float)
+    res = np.abs(np.asarray(residual, dtype=float))
+    term = np.asarray(slope_term, dtype=float)
+    rough_top = 1.1 * d if rough_top is None else rough_top
+    dense = np.flatnonzero(phi >= dense_phi)
+    z_s = float(z[dense.max()]) if dense.size else rough_top
+    bed = (z >= rough_top) & (z < z_s)
+    flow = (z >= z_s) & (z <= free_surface - d)
+    valid = (z >= rough_top) & (z <= free_surface - d)
+
+    def ratio_max(mask):
+        if not mask.any():
+            return float("nan")
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return float(np.nanmax(res[mask] / np.abs(term[mask])))
+
+    load = float(term[np.flatnonzero(z >= rough_top)[0]]) if (z >= rough_top).any() else float("nan")
+    return {
+        "granular_surface": z_s,
+        "rough_bottom_top": float(rough_top),
+        "max_rel_residual_bed": ratio_max(bed),
+        "max_rel_residual_flow": ratio_max(flow),
+        "max_residual_over_load": float(np.nanmax(res[valid]) / abs(load)) if valid.any() else float("nan"),
+        "rms_rel_residual_bed": float(np.sqrt(np.nanmean((res[bed] / term[bed]) ** 2))) if bed.any() else float("nan"),
+        "rms_rel_residual_flow": float(np.sqrt(np.nanmean((res[flow] / term[flow]) ** 2))) if flow.any() else float("nan"),
+    }
+
+
+# ---------------------------------------------------------------------------------------------------------
+# the analysis
+# ---------------------------------------------------------------------------------------------------------
+
+def analyze_profiles(profiles: xr.Dataset, case: Case | None = None, *, phi_min: float = PHI_MIN,
+                     shear_window: float = SHEAR_WINDOW) -> xr.Dataset:
+    """Derived rheology fields and momentum balance of a profiles dataset (see the module docstring).
+
+    ``case`` defaults to the one in the dataset's ``case`` attribute; ``shear_window`` is in diameters.
+    The free surface h and the slice thickness come from the ``free_surface`` and ``slice_thickness``
+    attributes when present (else from the case and the z spacing)."""
+    if case is None:
+        case = run_case(profiles)
+    if not 0.0 <= phi_min < 1.0:
+        raise InputError(f"phi_min must be in [0, 1), got {phi_min}")
+    if not 0.0 < shear_window <= 10.0:
+        raise InputError(f"shear_window must be in (0, 10] diameters, got {shear_window}")
+    for name in ("phi", "vx_p", "sigma_kin", "sigma_con", "reynolds_stress", "viscous_stress"):
+        if name not in profiles:
+            raise InputError(f"profiles dataset lacks the variable {name!r} (not written by `bedload run`)")
+    d = case.d
+    rho_p, rho_f = case.particles.density, case.fluid.density
+    nu_f = case.fluid.viscosity
+    slope = case.channel.slope
+    z = profiles["z"].values.astype(float)
+    shape = z.shape
+    dz = float(profiles.attrs.get("slice_thickness", np.median(np.diff(z)) if z.size > 1 else d / 30))
+    h = float(profiles.attrs.get("free_surface", case.free_surface))
+
+    phi = profiles["phi"].values.astype(float)
+    phi_se = _se_or_nan(profiles, "phi", shape)
+    sigma = profiles["sigma_kin"].values + profiles["sigma_con"].values
+    sk_se = profiles["sigma_kin_stderr"].values if "sigma_kin_stderr" in profiles else np.full(sigma.shape, np.nan)
+    sc_se = profiles["sigma_con_stderr"].values if "sigma_con_stderr" in profiles else np.full(sigma.shape, np.nan)
+    sigma_se = np.sqrt(sk_se**2 + sc_se**2)
+    tau = shear_stress(sigma)
+    p = pressure(sigma)
+    tau_se = sigma_se[..., 0, 2]
+    p_se = sigma_se[..., 2, 2]
+
+    gamma, gamma_se = shear_rate_profile(z, profiles["vx_p"].values, _se_or_nan(profiles, "vx_p", shape),
+                                         window=shear_window * d)
+    valid = (phi >= phi_min) & (p > 0) & np.isfinite(p)
+    nan = np.where(valid, 1.0, np.nan)
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mu = tau / p * nan
+        mu_se = np.abs(mu) * np.hypot(_rel(tau_se, tau), _rel(p_se, p))
+        c_d = dl.hindered_turbulent_drag(np.minimum(phi, 0.99))
+        c_d_rel = 3.1 * phi_se / (1.0 - np.minimum(phi, 0.99))   # d ln C_D / d phi * se(phi)
+        g_rel = _rel(gamma_se, gamma)
+        p_rel = _rel(p_se, p)
+        i_dry = dl.inertial_dry(gamma, d, rho_p, p) * nan
+        i_turb = dl.inertial_turbulent(gamma, d, rho_f, c_d, p) * nan
+        i_visc = dl.inertial_viscous(gamma, rho_f, nu_f, p) * nan
+        st = dl.stokes_number(d, rho_p, np.where(valid, p, np.nan), rho_f, nu_f)
+        r = dl.density_ratio_number(rho_p, rho_f, c_d) * nan
+        i_dry_se = i_dry * np.hypot(g_rel, 0.5 * p_rel)
+        i_turb_se = i_turb * np.sqrt(g_rel**2 + (0.5 * p_rel) ** 2 + (0.5 * c_d_rel) ** 2)
+        i_visc_se = i_visc * np.hypot(g_rel, p_rel)
+        st_se = st * 0.5 * p_rel
+        r_se = r * 0.5 * c_d_rel
+
+    # mixture momentum balance (paper appendix, eq. mixtureXZ_INT)
+    rxz = profiles["reynolds_stress"].values.astype(float)
+    sxz = profiles["viscous_stress"].values.astype(float)
+    rxz_se = _se_or_nan(profiles, "reynolds_stress", shape)
+    sxz_se = _se_or_nan(profiles, "viscous_stress", shape)
+    slope_term, slope_se = slope_term_profile(z, phi, dz, h, rho_p, rho_f, slope, phi_stderr=phi_se)
+    stress_sum = tau + rxz + sxz
+    stress_sum_se = np.sqrt(tau_se**2 + rxz_se**2 + sxz_se**2)
+    residual = stress_sum - slope_term
+    residual_se = np.hypot(stress_sum_se, slope_se)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.where(slope_term > 0, residual / slope_term, np.nan)
+    rough_top = case.rough_bottom_level + 0.6 * d
+    rel = np.where(z >= rough_top, rel, np.nan)
+    summary = balance_summary(z, phi, residual, slope_term, d, h, rough_top)
+
+    def var(values, units, long_name, **extra):
+        return ("z", np.asarray(values, dtype=float), {"units": units, "long_name": long_name, **extra})
+
+    masked = f"NaN where phi < {phi_min} or p_p <= 0"
+    data = {
+        "phi": var(phi, "1", "solid volume fraction"),
+        "phi_stderr": var(phi_se, "1", "standard error of phi"),
+        "vx_p": var(profiles["vx_p"].values, "m/s", "solid streamwise velocity <v_x>^s"),
+        "tau_p": var(tau, "Pa", "granular shear stress tau_p = sigma_xz (kinetic + contact)"),
+        "tau_p_stderr": var(tau_se, "Pa", "standard error of tau_p"),
+        "p_p": var(p, "Pa", "granular pressure P_p = -sigma_zz (kinetic + contact)"),
+        "p_p_stderr": var(p_se, "Pa", "standard error of p_p"),
+        "mu": var(mu, "1", "shear to normal stress ratio mu = tau_p / P_p", comment=masked),
+        "mu_stderr": var(mu_se, "1", "standard error of mu"),
+        "shear_rate": var(gamma * nan, "1/s", "granular shear rate d<v_x>^s/dz",
+                          comment=f"least-squares slope of vx_p over a {shear_window:.4g} d window of slices; "
+                          + masked),
+        "shear_rate_stderr": var(gamma_se * nan, "1/s", "standard error of shear_rate"),
+        "I_dry": var(i_dry, "1", "dry inertial number gamma d sqrt(rho_p / P_p)", comment=masked),
+        "I_dry_stderr": var(i_dry_se, "1", "standard error of I_dry"),
+        "I_turb": var(i_turb, "1", "turbulent inertial number gamma d sqrt(rho_f C_D / P_p), "
+                      "C_D = 0.44 (1 - phi)^-3.1", comment=masked),
+        "I_turb_stderr": var(i_turb_se, "1", "standard error of I_turb"),
+        "I_visc": var(i_visc, "1", "viscous inertial number rho_f nu_f gamma / P_p", comment=masked),
+        "I_visc_stderr": var(i_visc_se, "1", "standard error of I_visc"),
+        "St": var(st, "1", "Stokes number d sqrt(rho_p P_p) / (rho_f nu_f)", comment=masked),
+        "St_stderr": var(st_se, "1", "standard error of St"),
+        "r": var(r, "1", "density ratio number sqrt(rho_p / (rho_f C_D)), C_D = 0.44 (1 - phi)^-3.1",
+                 comment=masked),
+        "r_stderr": var(r_se, "1", "standard error of r"),
+        "reynolds_stress": var(rxz, "Pa", "Reynolds shear stress R_xz"),
+        "viscous_stress": var(sxz, "Pa", "viscous shear stress S_xz"),
+        "momentum_slope_term": var(slope_term, "Pa", "slope term g sin(a) [rho_f (h - z) + (rho_p - rho_f) "
+                                   "int_z^h phi dz'] (paper eq. mixtureXZ_INT)"),
+        "momentum_slope_term_stderr": var(slope_se, "Pa", "standard error of momentum_slope_term"),
+        "momentum_stress_sum": var(stress_sum, "Pa", "tau_p + R_xz + S_xz"),
+        "momentum_stress_sum_stderr": var(stress_sum_se, "Pa", "standard error of momentum_stress_sum"),
+        "momentum_residual": var(residual, "Pa", "tau_p + R_xz + S_xz - slope term (0 at equilibrium)"),
+        "momentum_residual_stderr": var(residual_se, "Pa", "standard error of momentum_residual"),
+        "momentum_relative_residual": var(rel, "1", "momentum_residual / momentum_slope_term",
+                                          comment=f"NaN below the top of the fixed rough bottom (z < {rough_top:.6g} m)"),
+    }
+    for name in ("shields", "qs", "qs_star"):
+        if name in profiles:
+            data[name] = ((), float(profiles[name]), dict(profiles[name].attrs))
+            if name + "_stderr" in profiles:
+                data[name + "_stderr"] = ((), float(profiles[name + "_stderr"]), dict(profiles[name + "_stderr"].attrs))
+    coords = {"z": ("z", z, {"units": "m", "long_name": "height above the domain bottom"})}
+    attrs = {
+        "title": "rheology analysis of an Euler-Lagrange run (bedload analyze)",
+        "case": profiles.attrs.get("case", case.to_toml()),
+        "case_name": case.name,
+        "bedload_version": bedload.__version__,
+        "profiles_bedload_version": str(profiles.attrs.get("bedload_version", "unknown")),
+        "diameter": d,
+        "free_surface": h,
+        "slice_thickness": dz,
+        "phi_min": phi_min,
+        "shear_window_diameters": shear_window,
+        "shear_rate_method": "least-squares slope of vx_p over a centred window of slices",
+        "dense_phi": DENSE_PHI,
+    }
+    for key in ("bed_top", "samples", "averaging_duration", "steady_state_reached"):
+        if key in profiles.attrs:
+            attrs[key] = profiles.attrs[key]
+    attrs.update({f"momentum_{k}": v for k, v in summary.items()})
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def analyze_run(run_dir, *, phi_min: float = PHI_MIN, shear_window: float = SHEAR_WINDOW) -> xr.Dataset:
+    """The analysis dataset of a run directory (reads ``RUN/profiles.nc``; writes nothing)."""
+    profiles = load_profiles(run_dir)
+    return analyze_profiles(profiles, phi_min=phi_min, shear_window=shear_window)
+
+
+def write_analysis(run_dir, *, figures: bool = True, **kwargs) -> dict[str, Path]:
+    """Analyse a run and write ``RUN/analysis.nc`` (atomically) and, with ``figures``, the figure-2 panels
+    in ``RUN/figures/``. Returns {label: path} of the written files."""
+    run_dir = _check_run_dir(run_dir)
+    ds = analyze_run(run_dir, **kwargs)
+    written = {"analysis": write_netcdf(ds, run_dir / "analysis.nc")}
+    if figures:
+        from bedload.plots.rheology import plot_analysis
+
+        written.update(plot_analysis(ds, run_dir / "figures"))
+    return written
