@@ -49,25 +49,20 @@ def contact_laws(real) -> SimpleNamespace:
         return real(2.0) * zeta * wp.sqrt(m_eff * k_n)
 
     @wp.func
-    def rotate_spring(spring: vec3, n: vec3) -> vec3:
-        """Tangential spring elongation (m) turned into the current tangent plane of normal ``n``,
-        keeping its length (the contact rotates with the pair)."""
-        s2 = wp.dot(spring, spring)
-        projected = spring - n * wp.dot(n, spring)
-        p2 = wp.dot(projected, projected)
-        if p2 > real(0.0):
-            return projected * wp.sqrt(s2 / p2)
-        return projected
+    def project_spring(spring: vec3, n: vec3) -> vec3:
+        """Tangential spring elongation (m) projected onto the current tangent plane of normal ``n`` (the
+        pair rotates by a tiny angle per step, so the length lost, of second order in it, is negligible)."""
+        return spring - n * wp.dot(n, spring)
 
     @wp.func
     def tangential_force(spring: vec3, n: vec3, slip_velocity: vec3, dt: real, k_t: real, limit: real):
         """Tangential force (N) on i and the updated spring elongation (m).
 
-        The elongation ``spring`` of the previous step is rotated into the tangent plane, advanced by the
+        The elongation ``spring`` of the previous step is projected onto the tangent plane, advanced by the
         tangential slip ``slip_velocity * dt`` (m/s * s) and turned into the force ``-k_t spring`` (k_t in
         N/m); beyond the Coulomb limit ``limit = mu_p F_n`` (N) the force is scaled back onto the limit and
         the spring shortened to match (sliding)."""
-        s = rotate_spring(spring, n) + slip_velocity * dt
+        s = project_spring(spring, n) + slip_velocity * dt
         f = -k_t * s
         f2 = wp.dot(f, f)
         if f2 > limit * limit:
@@ -115,7 +110,7 @@ def contact_laws(real) -> SimpleNamespace:
         minimum_image=minimum_image,
         normal_force=normal_force,
         normal_damping=normal_damping,
-        rotate_spring=rotate_spring,
+        project_spring=project_spring,
         tangential_force=tangential_force,
         contact_response=contact_response,
     )

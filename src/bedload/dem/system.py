@@ -138,22 +138,25 @@ class ParticleSystem:
 
     # ------------------------------------------------------------------ restart
     def state(self) -> dict[str, np.ndarray]:
-        """Everything the future trajectory depends on, as numpy arrays (copies)."""
-        return {
-            "positions": self.positions.numpy(),
-            "velocities": self.velocities.numpy(),
-            "angular_velocities": self.angular_velocities.numpy(),
-            "radii": self.radii.numpy(),
-            "fixed": self.fixed.numpy().astype(bool),
-            "reference_positions": self.reference.numpy(),
-            "neighbor_count": self.neighbor_count.numpy(),
-            "neighbors": self.neighbors.numpy(),
-            "springs": self.springs.numpy(),
-            "rebuild_flag": self.rebuild_flag.numpy(),
-            "status": self.status.numpy(),
-            "step": self.step_counter.numpy(),
-            "rebuilds": self.rebuild_counter.numpy(),
+        """Everything the future trajectory depends on, as numpy arrays (copies, never views)."""
+        arrays = {
+            "positions": self.positions,
+            "velocities": self.velocities,
+            "angular_velocities": self.angular_velocities,
+            "radii": self.radii,
+            "fixed": self.fixed,
+            "reference_positions": self.reference,
+            "neighbor_count": self.neighbor_count,
+            "neighbors": self.neighbors,
+            "springs": self.springs,
+            "rebuild_flag": self.rebuild_flag,
+            "status": self.status,
+            "step": self.step_counter,
+            "rebuilds": self.rebuild_counter,
         }
+        state = {name: np.array(array.numpy(), copy=True) for name, array in arrays.items()}
+        state["fixed"] = state["fixed"].astype(bool)
+        return state
 
     @classmethod
     def from_state(cls, params: DemParams, state: dict[str, np.ndarray], device: str = "cpu") -> ParticleSystem:

@@ -1,0 +1,8 @@
+import numpy as np
+import pytest
+
+
+@pytest.fixture
+def rng():
+    """A seeded generator, so every test case is reproducible."""
+    return np.random.default_rng(12345)
