@@ -1,0 +1,329 @@
+"""Pooled mu(I), phi(I) fits of several runs, with bootstrap confidence intervals and collapse metrics.
+
+Each slice of each run's analysis (``bedload.rheology.analysis``) is one rheology point (I_dry, I_turb, mu,
+phi). The points with the chosen inertial number inside ``range_`` are pooled and fitted by least squares
+(``scipy.optimize.least_squares`` with bounds):
+
+    mu(I)  = mu_s + (mu_2 - mu_s) / (1 + I0 / I)        (paper eq. muIeq)
+    phi(I) = phi_max / (1 + b I)                         (paper eq. phiIModif; phi_max free or fixed)
+
+Confidence intervals (95 %) come from a stratified block bootstrap: neighbouring slices are strongly
+correlated (a grain spans 30 slices), so each run's points are grouped into blocks one diameter thick and
+the blocks of every run are resampled with replacement. The collapse metric is the rms relative
+deviation of each run's binned mean from the across-run mean at the same I (docs/rheology.md).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+
+import bedload
+from bedload.errors import InputError
+from bedload.io.atomic import write_text
+from bedload.laws.rheology import JOP_CLASSICAL, PAPER_BEDLOAD, friction_coefficient, volume_fraction_bedload
+
+from .analysis import analyze_run, run_case
+
+__all__ = [
+    "DEFAULT_RANGE",
+    "RheologyPoints",
+    "collect_points",
+    "points_from_analyses",
+    "fit_mu",
+    "fit_phi",
+    "fit_points",
+    "fit_runs",
+    "collapse_metric",
+    "write_fit",
+]
+
+DEFAULT_RANGE = (1e-2, 3.0)
+"""The paper's fitting range of the inertial number (section 4.1)."""
+
+CONFIDENCE = 0.95
+BINS_PER_DECADE = 4
+MIN_POINTS_PER_BIN = 3
+
+
+@dataclass
+class RheologyPoints:
+    """Rheology points of several runs, one per slice; ``run`` indexes ``runs``, ``block`` is a global id of
+    the bootstrap block (a one-diameter band of slices of one run)."""
+
+    I_dry: np.ndarray
+    I_turb: np.ndarray
+    mu: np.ndarray
+    phi: np.ndarray
+    St: np.ndarray
+    r: np.ndarray
+    z: np.ndarray
+    run: np.ndarray
+    block: np.ndarray
+    runs: list[dict] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return int(self.mu.size)
+
+    def select(self, mask) -> "RheologyPoints":
+        mask = np.asarray(mask, dtype=bool)
+        arrays = {k: getattr(self, k)[mask] for k in ("I_dry", "I_turb", "mu", "phi", "St", "r", "z", "run", "block")}
+        return RheologyPoints(**arrays, runs=self.runs)
+
+    def inertial(self, which: str) -> np.ndarray:
+        return self.I_dry if which == "dry" else self.I_turb
+
+
+def points_from_analyses(analyses, names=None, block_diameters: float = 1.0) -> RheologyPoints:
+    """Rheology points of analysis datasets (``analyze_run`` output); slices with any NaN are dropped."""
+    cols = {k: [] for k in ("I_dry", "I_turb", "mu", "phi", "St", "r", "z", "run", "block")}
+    runs = []
+    next_block = 0
+    for k, ds in enumerate(analyses):
+        case = run_case(ds)
+        d = case.d
+        name = names[k] if names is not None else ds.attrs.get("case_name", f"run{k}")
+        values = {v: ds[v].values.astype(float) for v in ("I_dry", "I_turb", "mu", "phi", "St", "r")}
+        z = ds["z"].values.astype(float)
+        ok = np.logical_and.reduce([np.isfinite(v) for v in values.values()]) & (values["I_dry"] > 0)
+        z_ok = z[ok]
+        if block_diameters > 0 and z_ok.size:
+            local = np.floor((z_ok - z_ok.min()) / (block_diameters * d)).astype(int)
+        else:
+            local = np.arange(z_ok.size)
+        _, blocks = np.unique(local, return_inverse=True)
+        for v in values:
+            cols[v].append(values[v][ok])
+        cols["z"].append(z_ok)
+        cols["run"].append(np.full(z_ok.size, k))
+        cols["block"].append(blocks + next_block)
+        next_block += int(blocks.max()) + 1 if blocks.size else 0
+        runs.append({
+            "name": str(name),
+            "diameter": d,
+            "density_ratio": case.particles.density / case.fluid.density,
+            "shields": float(ds["shields"]) if "shields" in ds else float("nan"),
+            "qs_star": float(ds["qs_star"]) if "qs_star" in ds else float("nan"),
+            "n_slices": int(z_ok.size),
+        })
+    arrays = {k: (np.concatenate(v) if v else np.zeros(0)) for k, v in cols.items()}
+    arrays["run"] = arrays["run"].astype(int)
+    arrays["block"] = arrays["block"].astype(int)
+    return RheologyPoints(**arrays, runs=runs)
+
+
+def collect_points(run_dirs, block_diameters: float = 1.0) -> RheologyPoints:
+    """Analyse every run (``analyze_run``, nothing written) and pool their rheology points."""
+    run_dirs = [Path(r) for r in run_dirs]
+    analyses = [analyze_run(r) for r in run_dirs]
+    points = points_from_analyses(analyses, block_diameters=block_diameters)
+    for info, path in zip(points.runs, run_dirs):
+        info["path"] = str(path)
+    return points
+
+
+# ---------------------------------------------------------------------------------------------------------
+# least squares
+# ---------------------------------------------------------------------------------------------------------
+
+def fit_mu(inertial, mu, start=(0.35, 0.6, 0.5)):
+    """(mu_s, mu_2, I0) minimising sum (mu(I) - mu)^2; bounds 0 <= mu_s <= 2, 0 <= mu_2 - mu_s <= 5,
+    1e-4 <= I0 <= 100 (fitted as log10 I0)."""
+    x = np.asarray(inertial, dtype=float)
+    y = np.asarray(mu, dtype=float)
+
+    def resid(p):
+        return friction_coefficient(x, p[0], p[0] + p[1], 10.0 ** p[2]) - y
+
+    p0 = np.clip([start[0], start[1], math.log10(start[2])], [0, 0, -4], [2, 5, 2])
+    sol = least_squares(resid, p0, bounds=([0.0, 0.0, -4.0], [2.0, 5.0, 2.0]), x_scale=[0.1, 0.1, 0.5])
+    mu_s, dmu, log_i0 = sol.x
+    return float(mu_s), float(mu_s + dmu), float(10.0**log_i0)
+
+
+def fit_phi(inertial, phi, phi_max=None, start=(0.6, 0.3)):
+    """(phi_max, b) minimising sum (phi_max/(1 + b I) - phi)^2; phi_max in [0.3, 0.74] unless fixed,
+    b in [0, 100]."""
+    x = np.asarray(inertial, dtype=float)
+    y = np.asarray(phi, dtype=float)
+    if phi_max is None:
+        sol = least_squares(lambda p: volume_fraction_bedload(x, p[0], p[1]) - y, np.clip(start, [0.3, 0], [0.74, 100]),
+                            bounds=([0.3, 0.0], [0.74, 100.0]))
+        return float(sol.x[0]), float(sol.x[1])
+    sol = least_squares(lambda p: volume_fraction_bedload(x, phi_max, p[0]) - y, [min(max(start[1], 0.0), 100.0)],
+                        bounds=([0.0], [100.0]))
+    return float(phi_max), float(sol.x[0])
+
+
+# ---------------------------------------------------------------------------------------------------------
+# collapse metric
+# ---------------------------------------------------------------------------------------------------------
+
+def collapse_metric(x, q, run, bins_per_decade: int = BINS_PER_DECADE, min_points: int = MIN_POINTS_PER_BIN):
+    """rms relative deviation of the runs' binned means of q from their across-run mean.
+
+    x is binned in log10 with ``bins_per_decade``; in each bin, each run with at least ``min_points``
+    points gives its mean m_rb; bins with at least two such runs give M_b = mean_r m_rb and contribute
+    ((m_rb - M_b)/M_b)^2 for each of their runs. Returns (metric, number of bins used); NaN with fewer
+    than two overlapping runs."""
+    x = np.asarray(x, dtype=float)
+    q = np.asarray(q, dtype=float)
+    run = np.asarray(run)
+    ok = np.isfinite(x) & np.isfinite(q) & (x > 0)
+    x, q, run = x[ok], q[ok], run[ok]
+    if x.size == 0:
+        return float("nan"), 0
+    edges_idx = np.floor(np.log10(x) * bins_per_decade).astype(int)
+    terms = []
+    n_bins = 0
+    for b in np.unique(edges_idx):
+        sel = edges_idx == b
+        means = []
+        for r in np.unique(run[sel]):
+            rs = sel & (run == r)
+            if rs.sum() >= min_points:
+                means.append(q[rs].mean())
+        if len(means) >= 2:
+            means = np.asarray(means)
+            centre = means.mean()
+            terms.extend(((means - centre) / centre) ** 2)
+            n_bins += 1
+    if not terms:
+        return float("nan"), 0
+    return float(np.sqrt(np.mean(terms))), n_bins
+
+
+# ---------------------------------------------------------------------------------------------------------
+# the fit
+# ---------------------------------------------------------------------------------------------------------
+
+def _check_options(range_, inertial, phi_max, n_bootstrap):
+    try:
+        lo, hi = (float(v) for v in range_)
+    except (TypeError, ValueError):
+        raise InputError(f"range must be two numbers LOW:HIGH with 0 < LOW < HIGH, got {range_!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo < hi):
+        raise InputError(f"range must satisfy 0 < LOW < HIGH (finite), got {lo:g}:{hi:g}")
+    if inertial not in ("dry", "turb"):
+        raise InputError(f"inertial must be 'dry' or 'turb', got {inertial!r}")
+    if phi_max is not None and not (0.0 < float(phi_max) <= 0.74):
+        raise InputError(f"phi_max must be in (0, 0.74] (or omitted to fit it), got {phi_max}")
+    if not (isinstance(n_bootstrap, (int, np.integer)) and 0 <= n_bootstrap <= 100_000):
+        raise InputError(f"n_bootstrap must be an integer in [0, 100000], got {n_bootstrap!r}")
+    return (lo, hi)
+
+
+def _interval(samples):
+    samples = np.asarray(samples, dtype=float)
+    if samples.size < 2:
+        return [float("nan"), float("nan")]
+    a = 100 * (1 - CONFIDENCE) / 2
+    return [float(np.percentile(samples, a)), float(np.percentile(samples, 100 - a))]
+
+
+def fit_points(points: RheologyPoints, range_=DEFAULT_RANGE, inertial: str = "dry", phi_max: float | None = None,
+               n_bootstrap: int = 1000, seed: int = 0) -> dict:
+    """Fit mu(I), phi(I) to the points with the chosen inertial number in ``range_``; see the module doc.
+
+    Returns a JSON-ready dict: ``mu_s, mu_2, I0, phi_max, b`` and ``NAME_ci`` ([low, high], 95 %
+    stratified block bootstrap, ``n_bootstrap`` resamples drawn with ``numpy.random.default_rng(seed)``),
+    ``n_points``, ``n_runs``, ``rms_mu``, ``rms_phi`` (rms residuals of the fits), ``collapse`` (for the dry
+    and turbulent inertial numbers, of mu and phi, on the same selected points), ``better_collapse``."""
+    lo, hi = _check_options(range_, inertial, phi_max, n_bootstrap)
+    x_all = points.inertial(inertial)
+    sel = points.select(np.isfinite(x_all) & (x_all >= lo) & (x_all <= hi) & np.isfinite(points.mu)
+                        & np.isfinite(points.phi))
+    x = sel.inertial(inertial)
+    runs_used = np.unique(sel.run)
+    if len(sel) < 5:
+        raise InputError(f"only {len(sel)} rheology points have I_{inertial} in [{lo:g}, {hi:g}]; need at least 5 "
+                         "(widen --range or add runs)")
+    mu_s, mu_2, i0 = fit_mu(x, sel.mu)
+    pm, b = fit_phi(x, sel.phi, phi_max)
+    estimate = {"mu_s": mu_s, "mu_2": mu_2, "I0": i0, "phi_max": pm, "b": b}
+
+    boot = {k: [] for k in estimate}
+    rng = np.random.default_rng(seed)
+    blocks_of_run = {r: np.unique(sel.block[sel.run == r]) for r in runs_used}
+    index_of_block = {blk: np.flatnonzero(sel.block == blk) for blk in np.unique(sel.block)}
+    for _ in range(n_bootstrap):
+        idx = []
+        for r in runs_used:
+            blks = blocks_of_run[r]
+            for blk in rng.choice(blks, size=blks.size, replace=True):
+                idx.append(index_of_block[blk])
+        idx = np.concatenate(idx)
+        m = fit_mu(x[idx], sel.mu[idx], start=(mu_s, mu_2 - mu_s, i0))
+        p = fit_phi(x[idx], sel.phi[idx], phi_max, start=(pm, b))
+        for k, v in zip(("mu_s", "mu_2", "I0", "phi_max", "b"), (*m, *p)):
+            boot[k].append(v)
+
+    collapse = {}
+    for which in ("dry", "turb"):
+        cm, nbm = collapse_metric(sel.inertial(which), sel.mu, sel.run)
+        cp, nbp = collapse_metric(sel.inertial(which), sel.phi, sel.run)
+        collapse[which] = {"mu": cm, "phi": cp, "mu_bins": nbm, "phi_bins": nbp}
+    better = None
+    score = {w: collapse[w]["mu"] + collapse[w]["phi"] for w in collapse}
+    if all(math.isfinite(s) for s in score.values()):
+        better = min(score, key=score.get)
+
+    result: dict = {"inertial": inertial, "range": [lo, hi]}
+    for k, v in estimate.items():
+        result[k] = v
+        result[k + "_ci"] = [pm, pm] if (k == "phi_max" and phi_max is not None) else _interval(boot[k])
+    result.update({
+        "phi_max_fixed": phi_max is not None,
+        "confidence": CONFIDENCE,
+        "n_points": len(sel),
+        "n_runs": int(runs_used.size),
+        "n_blocks": int(np.unique(sel.block).size),
+        "n_bootstrap": int(n_bootstrap),
+        "seed": int(seed),
+        "bootstrap": "stratified block bootstrap: each run's one-diameter blocks of slices resampled with replacement",
+        "rms_mu": float(np.sqrt(np.mean((friction_coefficient(x, mu_s, mu_2, i0) - sel.mu) ** 2))),
+        "rms_phi": float(np.sqrt(np.mean((volume_fraction_bedload(x, pm, b) - sel.phi) ** 2))),
+        "collapse": collapse,
+        "collapse_definition": "rms over (I bin, run) of (run's binned mean - across-run mean)/across-run mean; "
+                               f"{BINS_PER_DECADE} log bins per decade, >= {MIN_POINTS_PER_BIN} points per run and bin, "
+                               ">= 2 runs per bin; lower is a better collapse",
+        "better_collapse": better,
+        "runs": [dict(info, n_points=int(np.sum(sel.run == k))) for k, info in enumerate(points.runs)],
+        "paper_bedload": {"mu_s": PAPER_BEDLOAD.mu_s, "mu_2": PAPER_BEDLOAD.mu_2, "I0": PAPER_BEDLOAD.i0,
+                          "phi_max": PAPER_BEDLOAD.phi_max, "b": PAPER_BEDLOAD.dilatancy},
+        "jop_classical": {"mu_s": JOP_CLASSICAL.mu_s, "mu_2": JOP_CLASSICAL.mu_2, "I0": JOP_CLASSICAL.i0,
+                          "phi_max": JOP_CLASSICAL.phi_max, "a": JOP_CLASSICAL.dilatancy},
+        "bedload_version": bedload.__version__,
+    })
+    return result
+
+
+def fit_runs(run_dirs, range_=DEFAULT_RANGE, inertial: str = "dry", phi_max: float | None = None,
+             n_bootstrap: int = 1000, seed: int = 0) -> dict:
+    """Pool the rheology points of the runs and fit them (:func:`fit_points`)."""
+    _check_options(range_, inertial, phi_max, n_bootstrap)
+    return fit_points(collect_points(run_dirs), range_, inertial, phi_max, n_bootstrap, seed)
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def write_fit(result: dict, path) -> Path:
+    """Write the fit result as JSON (atomically; NaN becomes null)."""
+    return write_text(path, json.dumps(_jsonable(result), indent=2, allow_nan=False) + "\n")
