@@ -1,23 +1,23 @@
-"""Steady uniform Euler-Euler (two-phase continuum) bedload model: see docs/twophase.md.
+"""Steady uniform Euler-Euler (two-phase continuum) bedload model; the full account is docs/twophase.md.
 
-Fluid phase: the shared :class:`bedload.fluid.FluidColumn` (paper eq. fluidXZ) on nodes z_0 = 0 ... z_n = h.
-Solid phase (eqs. partXZ, partZZ), written with the solid volume above z as the independent variable,
+Unknowns on the fluid nodes z_0 = 0 ... z_n = h_EE: fluid velocity u_j, solid velocity v_j, solid shear
+stress tau_{j+1/2} on the faces; and the solid distribution phi(m) on a fine grid in the solid volume above,
 
-    m(z) = integral_z^h phi dz'          (m = 0 at the top of the solid, m = V at z = 0),
+    m(z) = integral_z^h phi dz'      (m = 0 at the top of the solid, m = V at z = 0),
 
-so that the bed's solid volume per unit area V is conserved exactly by construction:
+so that z(m) = integral_m^V dm'/phi and the solid volume per unit area V is conserved exactly. phi on the
+fluid nodes is the exact control-volume (CV) average of that distribution.
 
-    dtau_p/dm = rho_p g sin(a) + f_x          f_x = K (u - v_p): streamwise drag per unit solid volume
-    dP_p/dm   = (rho_p - rho_f) g cos(a) - f_z    f_z = K J / phi: drift (turbulent suspension) support
-    mu = tau_p / P_p  ->  I = I_reg(mu)  ->  phi = phi(I),  gamma = I sqrt(P_p/rho_p) / d
-    dz/dm = -1/phi,   dv_p/dm = -gamma/phi   with z(V) = 0 and v_p(V) = 0,
-
-where K = (3/4) rho_f C_D |w| / d = beta / phi (finite when phi -> 0) and J = -nu_t dphi/dz is the drift
-flux (u_d)_z phi. tau_p and P_p are integrated from the top (m = 0) down, z and v_p from the bottom up.
-The drag and drift forces are taken piecewise constant in each fluid control volume (CV), with exactly the
-values that the fluid column removes from the fluid, so that the mixture balance
-S + R + tau_p = g sin(a) [rho_f (h - z) + (rho_p - rho_f) int_z^h phi] holds on every fluid face to
-round-off at the fixed point.
+For a given distribution, both streamwise balances are solved together by Newton (one banded system):
+  fluid  (eq. fluidXZ): the residual and tangent of the shared :class:`bedload.fluid.FluidColumn`;
+  solid  (eq. partXZ):  tau_{j+1/2} - tau_{j-1/2} + [rho_p phi_j g sin(a) + beta_j (u_j - v_j)] w_j = 0,
+  law    (mu(I)):       v_{j+1} - v_j = dz gamma(tau, P_p), gamma = I_reg^-1(tau/P_p) sqrt(P_p/rho_p)/d,
+with P_p from the buoyant weight above minus the drift support (eq. partZZ). The law is used in its inverse
+form (shear rate from the stress ratio), which is smooth through the regularised yield point.
+The distribution is then updated towards phi = phi(I(tau_p/P_p)) (stress ratio interpolated in m), with
+under-relaxation and Anderson acceleration, until the residuals of the fluid, solid, law and distribution
+equations are all below ``tol``. At the fixed point the mixture balance
+S + R + tau_p = g sin(a) [rho_f (h - z) + (rho_p - rho_f) int_z^h phi] holds on every face to round-off.
 """
 
 from __future__ import annotations
@@ -26,15 +26,14 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg import solve_banded
 
 from bedload.constants import GRAVITY
 from bedload.errors import ConvergenceError, InputError
 from bedload.fluid import FluidColumn
 from bedload.laws.dimensionless import inertial_dry
-from bedload.laws.drag import drag_coupling_coefficient, drag_speed_product
+from bedload.laws.drag import drag_coupling_coefficient
 from bedload.laws.transport import einstein_number, transport_rate
-from scipy.linalg import solve_banded
-
 from bedload.twophase.rheology import (
     inertial_from_regularised_friction,
     regularised_friction,
@@ -165,10 +164,6 @@ class _Problem:
         v = np.where(dm > 1e-14 * self.volume, v, v_at)
         return phi, v, m_edges
 
-    def drag_factor(self, phi, slip):
-        """K = beta/phi = (3/4) rho_f C_D|w| / d (kg m^-3 s^-1 per unit phi)."""
-        return 0.75 * self.rho_f / self.d * drag_speed_product(slip, self.d, self.nu_f, phi, self.law)
-
     def drift_flux(self, phi, u):
         """J = -nu_t dphi/dz at the nodes (m/s), nu_t from the column's own closure (R = rho_f nu_t du/dz)."""
         _, r = self.column.stresses(phi, u)
@@ -180,38 +175,6 @@ class _Problem:
         j[1:-1] = 0.5 * (j_faces[1:] + j_faces[:-1])
         j[-1] = 0.0                                  # dphi/dz = 0 at the free surface
         return np.clip(j, 0.0, None), nu_t
-
-    # --- one solid update -------------------------------------------------------------------------
-    def solid_update(self, m_edges, fx_cv, fz_cv):
-        """Integrate the solid phase for given per-CV forces. fx_cv, fz_cv: total streamwise drag and
-        wall-normal drift support in each CV (N/m^2 per unit area, i.e. force density times CV width)."""
-        m = self.m
-        # cumulative forces from the top down, at the CV edges (edges ordered bottom -> top)
-        cum_fx = np.concatenate((np.cumsum(fx_cv[::-1])[::-1], [0.0]))
-        cum_fz = np.concatenate((np.cumsum(fz_cv[::-1])[::-1], [0.0]))
-        me = m_edges[::-1]                              # increasing
-        tau = self.streamwise * m + np.interp(m, me, cum_fx[::-1])
-        pres = self.weight * m - np.interp(m, me, cum_fz[::-1])
-        floor = 1e-3 * self.weight * m                  # the drift may carry at most 99.9 % of the weight
-        clipped = bool(np.any(pres[1:] < floor[1:]))
-        pres = np.maximum(pres, floor)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            mu = tau / pres
-        mu[0] = mu[1]
-        capped = bool(np.any(mu >= self.mu_cap))
-        mu = np.minimum(mu, self.mu_cap)
-        inertial = inertial_from_regularised_friction(self.rheology, mu, self.reg)
-        phi = self.rheology.phi(inertial)
-        gamma = inertial * np.sqrt(pres / self.rho_p) / self.d
-        inv = 1.0 / phi
-        dm = np.diff(m)
-        zm = np.concatenate((np.cumsum((0.5 * (inv[1:] + inv[:-1]) * dm)[::-1])[::-1], [0.0]))
-        rate = gamma * inv
-        vm = np.concatenate((np.cumsum((0.5 * (rate[1:] + rate[:-1]) * dm)[::-1])[::-1], [0.0]))
-        return dict(z=zm, v=vm, tau=tau, p=pres, mu=mu, inertial=inertial, phi=phi, gamma=gamma,
-                    capped=capped, clipped=clipped)
-
-
 
     # --- the coupled streamwise momentum balances for a given phi and P_p ---------------------------
     def shear_rate(self, tau, p):
@@ -374,19 +337,32 @@ class _Problem:
         return p[1:-1]
 
 
-def solve(case, cells: int | None = None, suspension: bool = True, fluid: bool = True, *,
+def solve(case, cells: int | None = None, suspension: bool = False, fluid: bool = True, *,
           tol: float = 1e-9, max_iterations: int = 3000, relaxation: float = 0.5,
-          m_points: int = 400, growth: float = 1.3, initial: TwoPhaseSolution | None = None, verbose=False) -> TwoPhaseSolution:
-    """Steady uniform EE solution of ``case`` (see the module docstring and docs/twophase.md)."""
+          m_points: int = 400, growth: float = 1.3, anderson: int = 5, initial: TwoPhaseSolution | None = None, verbose=False) -> TwoPhaseSolution:
+    """Steady uniform EE solution of ``case`` (see the module docstring and docs/twophase.md).
+
+    cells: fluid cells over h_EE (default :func:`default_cells`, d/10 spacing).
+    suspension: the drift-velocity support (u_d)_z = -(nu_t/phi) dphi/dz in the wall-normal balance
+        (experimental; off by default: with the mu(I) closure it converges only at low Shields numbers).
+    fluid: False gives the dry granular limit (no fluid column, no buoyancy, no drag).
+    relaxation, anderson, growth: under-relaxation and Anderson depth of the distribution update, growth
+        factor of the pseudo-time step. They change the path, not the answer.
+    initial: a previous solution (any grid) to start from, e.g. the neighbour in a sweep.
+    Raises ConvergenceError (with the residual) if it does not converge or if no steady state exists.
+    """
     prob = _Problem(case, cells, suspension, fluid, m_points)
     m = prob.m
     n = prob.z.size
     phi_max = prob.rheology.phi_max
-    if initial is not None and initial.state.get("phim") is not None and initial.state["phim"].size == m.size \
-            and initial.z.size == n:
+    if initial is not None and initial.state.get("phim") is not None and initial.state["phim"].size == m.size:
         phim = initial.state["phim"].copy()
-        x = initial.state["x"].copy()
-        dt = initial.state.get("dt", None)
+        x = np.zeros(3 * n)
+        zf_new = 0.5 * (prob.z[1:] + prob.z[:-1])
+        x[0::3] = np.interp(prob.z, initial.z, initial.vx_f) if prob.fluid_on else 0.0
+        x[1::3] = np.interp(prob.z, initial.z, initial.vx_p)
+        x[2::3][:-1] = np.interp(zf_new, initial.z_faces, initial.faces["tau_p"])
+        dt = min(initial.state.get("dt") or 1.0, 10.0)
     else:
         phim = np.full(m.size, phi_max * 0.98)
         x = np.zeros(3 * n)
@@ -398,7 +374,7 @@ def solve(case, cells: int | None = None, suspension: bool = True, fluid: bool =
     zf = 0.5 * (prob.z[1:] + prob.z[:-1])
     residual = np.inf
     dm = np.diff(m)
-    res_prev = None
+    hist_x, hist_f = [], []
     for it in range(1, max_iterations + 1):
         inv = 1.0 / phim
         zm = np.concatenate((np.cumsum((0.5 * (inv[1:] + inv[:-1]) * dm)[::-1])[::-1], [0.0]))
@@ -432,16 +408,30 @@ def solve(case, cells: int | None = None, suspension: bool = True, fluid: bool =
         else:
             res_ud = 0.0
         residual = max(res_f, res_s, res_c, res_phi, res_ud)
-        if verbose and it % 50 == 0:
-            k = int(np.argmax(np.abs(change)))
-            print("   ", k, f"z/d {zm[k]/prob.d:.3f} phim {phim[k]:.3f} tgt {target[k]:.3f} ztop {zm[0]/prob.d:.3f}",
-                  np.round(phim[:k+3], 3), np.round(target[:k+3], 3))
-        if verbose and (it < 20 or it % 50 == 0):
-            print(it, f"{residual:.2e} f {res_f:.2e} s {res_s:.2e} c {res_c:.2e} phi {res_phi:.2e} ud {res_ud:.2e} dt {dt:.2e}")
+        if verbose:
+            print(f"{it} residual {residual:.2e} (fluid {res_f:.2e}, solid {res_s:.2e}, law {res_c:.2e}, "
+                  f"distribution {res_phi:.2e}, drift {res_ud:.2e}) dt {dt:.2e} s")
         if residual < tol:
             break
-        phim = np.clip(phim + relaxation * change, 1e-6, phi_max)
-        dt *= growth
+        # Anderson-accelerated, under-relaxed update of phi(m) once the momentum balances have settled
+        if anderson and max(res_f, res_s, res_c) < 1e-6:
+            hist_x.append(phim.copy())
+            hist_f.append(change.copy())
+            if len(hist_x) > anderson + 1:
+                hist_x.pop(0)
+                hist_f.pop(0)
+        else:
+            hist_x.clear()
+            hist_f.clear()
+        if len(hist_x) > 1:
+            dfm = np.array([hist_f[i + 1] - hist_f[i] for i in range(len(hist_f) - 1)]).T
+            dxm = np.array([hist_x[i + 1] - hist_x[i] for i in range(len(hist_x) - 1)]).T
+            coef, *_ = np.linalg.lstsq(dfm, change, rcond=None)
+            new_phim = phim + relaxation * change - (dxm + relaxation * dfm) @ coef
+        else:
+            new_phim = phim + relaxation * change
+        phim = np.clip(new_phim, 1e-6, phi_max)
+        dt = min(dt * growth, 1e12)
     else:
         raise ConvergenceError(f"twophase: no convergence in {max_iterations} iterations "
                                f"(relative residual {residual:.3e} > {tol:.1e})")

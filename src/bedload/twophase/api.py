@@ -1,0 +1,295 @@
+"""What the ``bedload twophase`` command and the campaigns call: Shields-number targeting, sweeps, files.
+
+    solve(case)                               -> TwoPhaseSolution          (bedload.twophase.model)
+    water_depth_for_shields(case, theta)      -> (water_depth_in_d, solution)
+    sweep(case, shields_values, progress=cb)  -> xarray.Dataset, dimension ``case`` (+ ``z`` profiles)
+    write_sweep(ds, out_dir)                  -> DIR/sweep.nc, DIR/sweep.csv, DIR/qs_vs_shields.png
+    write_profiles(solution, case, out_dir)   -> DIR/profiles.nc
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from importlib import resources
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+import xarray as xr
+
+import bedload
+from bedload.errors import ConvergenceError, InputError
+from bedload.laws.transport import meyer_peter_muller, wong_parker
+from bedload.twophase.model import TwoPhaseSolution, default_cells, domain_height, solve
+
+PROFILE_ATTRS = {
+    "phi": ("1", "solid volume fraction (control-volume average)"),
+    "vx_p": ("m/s", "streamwise solid velocity"),
+    "vx_f": ("m/s", "streamwise fluid velocity"),
+    "p_p": ("Pa", "granular pressure"),
+    "tau_p": ("Pa", "granular shear stress"),
+    "mu": ("1", "granular stress ratio tau_p/P_p"),
+    "I_dry": ("1", "dry inertial number gamma d sqrt(rho_p/P_p)"),
+    "shear_rate": ("1/s", "solid shear rate d vx_p/dz"),
+    "reynolds_stress": ("Pa", "Reynolds shear stress R_xz"),
+    "viscous_stress": ("Pa", "viscous shear stress S_xz"),
+    "drift_velocity": ("m/s", "wall-normal drift velocity (u_d)_z"),
+}
+SCALAR_ATTRS = {
+    "qs": ("m2/s", "volumetric sediment transport rate per unit width"),
+    "qs_star": ("1", "Einstein number Qs / (d sqrt((rho_p/rho_f - 1) g d))"),
+    "shields": ("1", "Shields number max R_xz / ((rho_p - rho_f) g d)"),
+    "water_depth": ("m", "water depth above the nominal bed top"),
+    "water_depth_d": ("1", "water depth above the nominal bed top in particle diameters"),
+    "bed_surface": ("m", "top of the solid phase"),
+    "residual": ("1", "final relative residual of the discrete balances"),
+    "mixture_residual": ("1", "relative error of the mixture momentum balance"),
+    "iterations": ("1", "outer iterations"),
+}
+
+
+def _attrs(units, long_name):
+    return {"units": units, "long_name": long_name}
+
+
+def solution_dataset(solution: TwoPhaseSolution, case) -> xr.Dataset:
+    """Profiles of one solution as a Dataset: coordinate ``z`` (m, from the base of the mobile bed)."""
+    data = {name: ("z", np.asarray(getattr(solution, name), dtype=float), _attrs(*PROFILE_ATTRS[name]))
+            for name in PROFILE_ATTRS}
+    scalars = dict(qs=solution.qs, qs_star=solution.qs_star, shields=solution.shields,
+                   water_depth=solution.water_depth_d * case.d, water_depth_d=solution.water_depth_d,
+                   bed_surface=solution.bed_surface, residual=solution.residual,
+                   mixture_residual=solution.mixture_residual, iterations=solution.iterations)
+    for name, value in scalars.items():
+        data[name] = ((), float(value), _attrs(*SCALAR_ATTRS[name]))
+    ds = xr.Dataset(data, coords={"z": ("z", solution.z, _attrs("m", "height above the base of the mobile bed"))})
+    ds.attrs.update(_global_attrs(case))
+    return ds
+
+
+TwoPhaseSolution.to_dataset = solution_dataset  # solution.to_dataset(case)
+
+
+def _global_attrs(case) -> dict:
+    return {"case": case.to_toml(), "bedload_version": bedload.__version__, "model": "bedload.twophase (EE)",
+            "domain": "z = 0 is the base of the mobile bed; h_EE = (mobile_layers + water_depth) d"}
+
+
+# --- Shields-number targeting ---------------------------------------------------------------------
+def water_depth_for_shields(case, target: float, *, rtol: float = 0.005, initial: TwoPhaseSolution | None = None,
+                            guess: float | None = None, max_solves: int = 25, **solve_kwargs):
+    """Water depth (in d) whose solution has the Shields number ``target`` within ``rtol`` (default 0.5 %).
+
+    theta grows monotonically with the depth; the search is a secant iteration on (log depth, log theta)
+    started from the depth-slope estimate (or ``guess``), safeguarded by bracketing (bisection in log depth
+    once a bracket is known). Returns (water_depth_in_d, solution).
+    """
+    if not target > 0:
+        raise InputError(f"twophase: target Shields number must be > 0 (got {target})")
+    c = case.channel
+    s1 = case.particles.density / case.fluid.density - 1.0
+    depth = guess if guess else max(0.9 * target * s1 / math.sin(c.slope), 0.2)
+    lo = hi = None                       # (log depth, log theta) brackets
+    points = []
+    best = None
+    for _ in range(max_solves):
+        trial = case.with_updates(channel={"water_depth": float(depth)})
+        sol = solve(trial, initial=initial, **solve_kwargs)
+        initial = sol
+        theta = sol.shields
+        if not theta > 0:
+            raise ConvergenceError("twophase: zero Shields number (no fluid?)")
+        err = math.log(theta / target)
+        best = (depth, sol)
+        if abs(theta / target - 1.0) <= rtol:
+            return float(depth), sol
+        x = math.log(depth)
+        points.append((x, err))
+        if err < 0:
+            lo = (x, err) if lo is None or x > lo[0] else lo
+        else:
+            hi = (x, err) if hi is None or x < hi[0] else hi
+        if len(points) >= 2 and points[-1][1] != points[-2][1]:
+            (x1, e1), (x2, e2) = points[-2], points[-1]
+            xn = x2 - e2 * (x2 - x1) / (e2 - e1)
+        else:
+            xn = x - err                  # theta roughly proportional to the depth
+        if lo is not None and hi is not None and not (lo[0] < xn < hi[0]):
+            xn = 0.5 * (lo[0] + hi[0])
+        xn = min(max(xn, x - 1.0), x + 1.0)
+        depth = math.exp(xn)
+        if depth < 0.05 or depth > 1e4:
+            break
+    raise ConvergenceError(f"twophase: no water depth found for Shields number {target} (last depth "
+                           f"{best[0]:.4g} d gave {best[1].shields:.4g})")
+
+
+# --- sweeps ---------------------------------------------------------------------------------------------
+def sweep(case, shields_values: Sequence[float], progress: Callable[[int, int, TwoPhaseSolution], None] | None = None,
+          **solve_kwargs) -> xr.Dataset:
+    """Solve ``case`` at each target Shields number (water depth adjusted) and gather the results.
+
+    Dimension ``case`` (one entry per target, in the order given), scalars ``shields``, ``shields_target``,
+    ``qs_star``, ``qs``, ``water_depth`` (m), ``water_depth_d``, and the profiles on (``case``, ``z``): the
+    domains differ (h_EE grows with the depth), so profiles are interpolated onto a common grid ``z`` from 0
+    to the largest h_EE with spacing d/10, NaN above each case's free surface.
+    progress(i, n, solution) is called after each point.
+    """
+    targets = [float(t) for t in shields_values]
+    if not targets:
+        raise InputError("twophase: empty list of Shields numbers")
+    order = np.argsort(targets)              # continuation from low to high Shields numbers
+    results: dict[int, tuple[float, TwoPhaseSolution]] = {}
+    previous = None
+    guess = None
+    history = []
+    for done, i in enumerate(order, start=1):
+        if len(history) >= 2:               # predictor: power law through the last two points
+            (d1, t1), (d2, t2) = history[-2], history[-1]
+            p = math.log(d2 / d1) / math.log(t2 / t1) if t2 != t1 else 1.0
+            guess = d2 * (targets[i] / t2) ** p
+        elif history:
+            guess = history[-1][0] * targets[i] / history[-1][1]
+        depth, sol = water_depth_for_shields(case, targets[i], initial=previous, guess=guess, **solve_kwargs)
+        results[i] = (depth, sol)
+        history.append((depth, sol.shields))
+        previous = sol
+        if progress is not None:
+            progress(done, len(targets), sol)
+    n = len(targets)
+    top = max(sol.height for _, sol in results.values())
+    z = np.linspace(0.0, top, max(int(round(top / (case.d / 10.0))), 10) + 1)
+    profiles = {name: np.full((n, z.size), np.nan) for name in PROFILE_ATTRS}
+    scalars = {name: np.zeros(n) for name in ("shields", "qs_star", "qs", "water_depth", "water_depth_d",
+                                                "bed_surface", "residual", "mixture_residual")}
+    for i in range(n):
+        depth, sol = results[i]
+        inside = z <= sol.height * (1 + 1e-12)
+        for name in PROFILE_ATTRS:
+            profiles[name][i, inside] = np.interp(z[inside], sol.z, getattr(sol, name))
+        scalars["shields"][i] = sol.shields
+        scalars["qs_star"][i] = sol.qs_star
+        scalars["qs"][i] = sol.qs
+        scalars["water_depth"][i] = depth * case.d
+        scalars["water_depth_d"][i] = depth
+        scalars["bed_surface"][i] = sol.bed_surface
+        scalars["residual"][i] = sol.residual
+        scalars["mixture_residual"][i] = sol.mixture_residual
+    data = {name: (("case", "z"), profiles[name], _attrs(*PROFILE_ATTRS[name])) for name in PROFILE_ATTRS}
+    for name, values in scalars.items():
+        data[name] = ("case", values, _attrs(*SCALAR_ATTRS[name]))
+    data["shields_target"] = ("case", np.array(targets), _attrs("1", "target Shields number"))
+    data["qs_star_mpm"] = ("case", meyer_peter_muller(scalars["shields"]),
+                           _attrs("1", "Meyer-Peter & Mueller (1948) 8 (theta - 0.047)^1.5"))
+    data["qs_star_wong_parker"] = ("case", wong_parker(scalars["shields"]),
+                                   _attrs("1", "Wong & Parker (2006) 3.97 (theta - 0.0495)^1.5"))
+    ds = xr.Dataset(data, coords={"case": ("case", np.arange(n), _attrs("1", "sweep point")),
+                                  "z": ("z", z, _attrs("m", "height above the base of the mobile bed"))})
+    ds.attrs.update(_global_attrs(case))
+    ds.attrs["profiles"] = "interpolated onto a common z; NaN above each case's free surface"
+    return ds
+
+
+def parse_shields_range(text: str) -> np.ndarray:
+    """'START:STOP:N' -> N values from START to STOP (geometric if both > 0 and STOP/START > 4, else linear).
+    Raises InputError with a one-line message on bad input."""
+    try:
+        start, stop, count = text.split(":")
+        start, stop, count = float(start), float(stop), int(count)
+    except ValueError:
+        raise InputError(f"--shields: expected START:STOP:N (got '{text}')") from None
+    if not (0 < start and 0 < stop and count >= 1):
+        raise InputError(f"--shields: START and STOP must be > 0 and N >= 1 (got '{text}')")
+    if count == 1:
+        return np.array([start])
+    if stop / start > 4:
+        return np.geomspace(start, stop, count)
+    return np.linspace(start, stop, count)
+
+
+# --- files ----------------------------------------------------------------------------------------------
+def _atomic(path: Path, write: Callable[[str], None]) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def _write_netcdf(ds: xr.Dataset, path: Path) -> Path:
+    return _atomic(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
+
+
+def write_profiles(solution: TwoPhaseSolution, case, out_dir) -> Path:
+    """DIR/profiles.nc (atomic)."""
+    return _write_netcdf(solution_dataset(solution, case), Path(out_dir) / "profiles.nc")
+
+
+def reference_data():
+    """The MPM (1948) flume data shipped with the package (pandas-free: a dict of numpy columns)."""
+    import csv
+    text = resources.files("bedload.data").joinpath("mpm1948_bedload.csv").read_text()
+    rows = list(csv.DictReader(text.splitlines()))
+    cols = {k.strip(): np.array([float(r[k]) for r in rows]) for k in rows[0]}
+    return cols
+
+
+def plot_sweep(ds: xr.Dataset, path) -> Path:
+    """Qs* against theta on log axes with the MPM and Wong & Parker laws and the MPM flume data."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    data = reference_data()
+    ax.plot(data["Shields stress"], data["dimensionless bedload flux per unit width"], "k+",
+            label="MPM 1948 data")
+    theta = np.geomspace(0.02, 1.0, 300)
+    ax.plot(theta, meyer_peter_muller(theta), "r-", label="MPM 8 (θ - 0.047)^1.5")
+    ax.plot(theta, wong_parker(theta), "b--", label="Wong & Parker 3.97 (θ - 0.0495)^1.5")
+    ok = ds["qs_star"].values > 0
+    ax.plot(ds["shields"].values[ok], ds["qs_star"].values[ok], "o-", color="tab:green", ms=4,
+            label="EE model (this run)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlim(0.02, 1.0)
+    ax.set_ylim(1e-4, 20)
+    ax.set_xlabel("Shields number θ")
+    ax.set_ylabel("Einstein number Qs*")
+    ax.legend(fontsize=8)
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    path = Path(path)
+    _atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
+    plt.close(fig)
+    return path
+
+
+def write_sweep(ds: xr.Dataset, out_dir) -> dict[str, Path]:
+    """DIR/sweep.nc, DIR/sweep.csv (scalars per point) and DIR/qs_vs_shields.png, each written atomically."""
+    out = Path(out_dir)
+    paths = {"netcdf": _write_netcdf(ds, out / "sweep.nc")}
+    columns = ["shields_target", "shields", "qs_star", "qs", "water_depth", "water_depth_d", "bed_surface",
+               "qs_star_mpm", "qs_star_wong_parker", "residual", "mixture_residual"]
+
+    def write_csv(tmp):
+        with open(tmp, "w") as fh:
+            fh.write(",".join(columns) + "\n")
+            for i in range(ds.sizes["case"]):
+                fh.write(",".join(f"{float(ds[c].values[i]):.8g}" for c in columns) + "\n")
+    paths["csv"] = _atomic(out / "sweep.csv", write_csv)
+    paths["plot"] = plot_sweep(ds, out / "qs_vs_shields.png")
+    return paths
+
+
+__all__ = ["solve", "water_depth_for_shields", "sweep", "write_sweep", "write_profiles", "solution_dataset",
+           "plot_sweep", "parse_shields_range", "reference_data", "default_cells", "domain_height"]
