@@ -146,6 +146,7 @@ class _Problem:
         i_max = self.rheology.max_inertial
         self.i_cap = 0.999 * i_max if np.isfinite(i_max) else 1e3
         self.mu_cap = float(regularised_friction(self.rheology, self.i_cap, self.reg))
+        self.capped = False
         self.cap_slope = float(1.0 / regularised_friction_slope(self.rheology, self.i_cap, self.reg))
 
     # --- solid grid <-> fluid control volumes -----------------------------------------------------
@@ -280,6 +281,7 @@ class _Problem:
         p = np.interp(self.m, mm, np.concatenate(([0.0], pf)))
         with np.errstate(invalid="ignore", divide="ignore"):
             mu = np.where(self.m > mf[0], t / p, tf[0] / pf[0])
+        self.capped = bool(np.any(np.abs(mu[1:]) >= self.mu_cap))
         mu = np.minimum(np.abs(mu), self.mu_cap)
         return self.rheology.phi(inertial_from_regularised_friction(self.rheology, mu, self.reg))
 
@@ -375,6 +377,7 @@ def solve(case, cells: int | None = None, suspension: bool = False, fluid: bool 
     residual = np.inf
     dm = np.diff(m)
     hist_x, hist_f = [], []
+    capped_run = 0
     for it in range(1, max_iterations + 1):
         inv = 1.0 / phim
         zm = np.concatenate((np.cumsum((0.5 * (inv[1:] + inv[:-1]) * dm)[::-1])[::-1], [0.0]))
@@ -413,6 +416,9 @@ def solve(case, cells: int | None = None, suspension: bool = False, fluid: bool 
                   f"distribution {res_phi:.2e}, drift {res_ud:.2e}) dt {dt:.2e} s")
         if residual < tol:
             break
+        capped_run = capped_run + 1 if prob.capped else 0
+        if capped_run >= 200:
+            _refuse_capped(prob)
         # Anderson-accelerated, under-relaxed update of phi(m) once the momentum balances have settled
         if anderson and max(res_f, res_s, res_c) < 1e-6:
             hist_x.append(phim.copy())
@@ -433,9 +439,23 @@ def solve(case, cells: int | None = None, suspension: bool = False, fluid: bool 
         phim = np.clip(new_phim, 1e-6, phi_max)
         dt = min(dt * growth, 1e12)
     else:
+        if prob.capped:
+            _refuse_capped(prob)
         raise ConvergenceError(f"twophase: no convergence in {max_iterations} iterations "
                                f"(relative residual {residual:.3e} > {tol:.1e})")
     return _finish(prob, x, zm, phim, phi, p_faces, ud, beta, it, residual, dt)
+
+
+def _refuse_capped(prob):
+    if np.isfinite(prob.rheology.max_inertial):
+        raise ConvergenceError(
+            "twophase: no steady state with a dilute top for this rheology: the linear phi(I) = phi_max - a I "
+            f"vanishes at I = phi_max/a = {prob.rheology.max_inertial:.3g} while the granular pressure is still "
+            "positive, and carrying the fluid shear needs a stress ratio tau_p/P_p above "
+            f"mu(phi_max/a) = {prob.mu_cap:.3f} at the top of the bed; use the bedload phi(I) = phi_max/(1 + b I) "
+            "(rheology preset = \"bedload\" or phi_form = \"bedload\")")
+    raise ConvergenceError(f"twophase: the stress ratio reaches mu_2 (inertial number > {prob.i_cap:.0e}) at the "
+                           "top of the bed: no steady bedload state")
 
 
 def _finish(prob, x, zm, phim, phi, p_faces, ud, beta, iterations, residual, dt) -> TwoPhaseSolution:
@@ -444,15 +464,8 @@ def _finish(prob, x, zm, phim, phi, p_faces, ud, beta, iterations, residual, dt)
     loaded = p_faces > 0
     pp = np.where(loaded, p_faces, 1.0)
     _, _, inertial_c = prob.shear_rate(tau, pp)
-    if np.any(loaded & (inertial_c > prob.i_cap * (1.0 + 1e-9))):
-        if np.isfinite(prob.rheology.max_inertial):
-            raise ConvergenceError(
-                "twophase: no steady state with a dilute top for this rheology: the linear phi(I) = phi_max - a I "
-                f"vanishes at I = phi_max/a = {prob.rheology.max_inertial:.3g} while the granular pressure is "
-                "still positive, and the stress ratio tau_p/P_p needed to carry the fluid shear exceeds "
-                f"mu(phi_max/a) = {prob.mu_cap:.3f}; use the bedload phi(I) (preset = \"bedload\")")
-        raise ConvergenceError(f"twophase: the inertial number exceeds {prob.i_cap:.0e} (mu -> mu_2): no steady "
-                               "bedload state (the grains would be carried into suspension)")
+    if np.any(loaded & (inertial_c > prob.i_cap * (1.0 + 1e-9))) or prob.capped:
+        _refuse_capped(prob)
     if zm[0] > prob.h * (1.0 - 1e-12):
         raise ConvergenceError("twophase: the solid phase reaches the free surface: no steady bedload state")
     res_f, res_s, res_c, beta = prob.steady_residual(phi, p_faces, ud, x)
