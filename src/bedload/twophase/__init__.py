@@ -9,6 +9,7 @@ from bedload.twophase.api import (
     parse_shields_range,
     plot_sweep,
     reference_data,
+    run_command,
     solution_dataset,
     sweep,
     water_depth_for_shields,
@@ -17,6 +18,6 @@ from bedload.twophase.api import (
 )
 from bedload.twophase.model import TwoPhaseSolution, default_cells, domain_height, solve
 
-__all__ = ["solve", "TwoPhaseSolution", "water_depth_for_shields", "sweep", "write_sweep", "write_profiles",
+__all__ = ["run_command", "solve", "TwoPhaseSolution", "water_depth_for_shields", "sweep", "write_sweep", "write_profiles",
            "solution_dataset", "plot_sweep", "parse_shields_range", "reference_data", "default_cells",
            "domain_height"]

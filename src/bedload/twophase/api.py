@@ -291,5 +291,27 @@ def write_sweep(ds: xr.Dataset, out_dir) -> dict[str, Path]:
     return paths
 
 
-__all__ = ["solve", "water_depth_for_shields", "sweep", "write_sweep", "write_profiles", "solution_dataset",
+def run_command(case_path, out_dir, shields: str | None = None,
+                progress: Callable[[int, int, TwoPhaseSolution], None] | None = None) -> dict[str, Path]:
+    """The body of ``bedload twophase CASE.toml --out DIR [--shields START:STOP:N]``.
+
+    Loads and validates the case (InputError on bad input, before anything is written), then either one
+    solve at the case's water depth (DIR/profiles.nc, DIR/case.toml) or a sweep (DIR/sweep.nc, sweep.csv,
+    qs_vs_shields.png, case.toml). Returns the written paths. ConvergenceError propagates (exit status 1).
+    """
+    from bedload.case import load_case
+    case = load_case(case_path)
+    targets = parse_shields_range(shields) if shields else None
+    out = Path(out_dir)
+    if targets is None:
+        sol = solve(case)
+        paths = {"profiles": write_profiles(sol, case, out)}
+    else:
+        paths = write_sweep(sweep(case, targets, progress=progress), out)
+    text = case.to_toml()
+    paths["case"] = _atomic(out / "case.toml", lambda tmp: Path(tmp).write_text(text))
+    return paths
+
+
+__all__ = ["run_command", "solve", "water_depth_for_shields", "sweep", "write_sweep", "write_profiles", "solution_dataset",
            "plot_sweep", "parse_shields_range", "reference_data", "default_cells", "domain_height"]
