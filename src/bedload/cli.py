@@ -138,6 +138,36 @@ def bench(
     typer.echo(format_table(results))
 
 
+@app.command()
+@user_errors
+def twophase(
+    case_file: Path = typer.Argument(..., help="Case file (TOML)."),
+    out: Path = typer.Option(..., "--out", help="Output directory."),
+    shields: Optional[str] = typer.Option(None, "--shields", help="Sweep of target Shields numbers START:STOP:N "
+                                          "(the water depth is found for each)."),
+):
+    """The Euler-Euler mu(I) two-phase model: one steady solution, or a Qs*(theta) sweep."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from bedload.case import load_case
+    from bedload.twophase import parse_shields_range, run_command
+
+    load_case(case_file)
+    if shields:
+        parse_shields_range(shields)
+    with Progress(TextColumn("[bold]sweep"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[last]}"),
+                  TimeElapsedColumn(), console=err_console, disable=shields is None) as bar:
+        task = bar.add_task("sweep", total=None, last="")
+
+        def progress(i, n, solution):
+            bar.update(task, completed=i, total=n,
+                       last=f"theta = {solution.shields:.3f}  Qs* = {solution.qs_star:.3g}")
+
+        written = run_command(case_file, out, shields=shields, progress=progress)
+    for name, path in written.items():
+        console.print(f"  {name:<10} {path}")
+
+
 def run() -> None:  # pragma: no cover - entry point for python -m bedload
     app(prog_name="bedload")
 

@@ -145,8 +145,11 @@ class FluidColumn:
         return float(np.max(self.stresses(phi)[1]) / ((rho_p - self.rho_f) * self.g * d))
 
     # --- the implicit step -----------------------------------------------------------------------
-    def _residual_and_system(self, u, u_old, dt, phi, beta, vp, newton):
-        """Residual of the discrete equations at u and the banded (tangent or Picard) matrix."""
+    def residual_and_jacobian(self, u, u_old, dt, phi, beta, vp, newton):
+        """Residual of the discrete equations at ``u`` (m^2/s^2 per node: momentum per unit mass and area)
+        and the banded (1,1) matrix in ``solve_banded`` layout: the exact tangent (``newton=True``) or the
+        lagged Picard operator. ``dt=None`` gives the steady equations. The EE model assembles its coupled
+        Newton system from these rows."""
         n = self.z.size
         w = self._width
         visc, mix = self._face_coefficients(phi)
@@ -179,7 +182,7 @@ class FluidColumn:
         scale = self.g * np.sin(self.slope) * self.height        # (S+R)/rho_f scale at the bed
         res_norm = np.inf
         for it in range(1, max_iterations + 1):
-            residual, matrix = self._residual_and_system(u, u_old, dt, phi, beta, vp, newton)
+            residual, matrix = self.residual_and_jacobian(u, u_old, dt, phi, beta, vp, newton)
             if not newton:
                 # Picard: the matrix is the lagged operator itself, solve for u directly
                 rhs = matrix_times(matrix, u) + residual
@@ -187,7 +190,7 @@ class FluidColumn:
             else:
                 u_new = u + solve_banded((1, 1), matrix, residual)
             u = u_new
-            res_norm = float(np.max(np.abs(self._residual_and_system(u, u_old, dt, phi, beta, vp, newton)[0]))
+            res_norm = float(np.max(np.abs(self.residual_and_jacobian(u, u_old, dt, phi, beta, vp, newton)[0]))
                              / scale)
             if res_norm < tol:
                 return u, it, res_norm
@@ -221,7 +224,7 @@ class FluidColumn:
             if not np.all(np.isfinite(u)):
                 raise ConvergenceError("fluid column: steady solve diverged (non-finite velocity)")
             self.u = u
-            res = float(np.max(np.abs(self._residual_and_system(u, u, None, phi, beta, vp, True)[0])) / scale)
+            res = float(np.max(np.abs(self.residual_and_jacobian(u, u, None, phi, beta, vp, True)[0])) / scale)
             if res < tol:
                 s, r = self.stresses(phi)
                 return ColumnState(u.copy(), s, r, it, res)

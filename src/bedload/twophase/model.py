@@ -235,7 +235,7 @@ class _Problem:
         jn = np.arange(n)
         # fluid rows
         if self.fluid_on:
-            res_f, band = self.column._residual_and_system(u, u_old, dt, phi, beta, v, True)
+            res_f, band = self.column.residual_and_jacobian(u, u_old, dt, phi, beta, v, True)
             res_f = res_f * (self.rho_f / rho_ref)
             band = band * (self.rho_f / rho_ref)
             band[1, 1:] += (beta_t[1:] - beta[1:]) * w[1:] / rho_ref
