@@ -168,6 +168,37 @@ def twophase(
         console.print(f"  {name:<10} {path}")
 
 
+@app.command()
+@user_errors
+def analyze(run_dir: Path = typer.Argument(..., help="Run directory written by `bedload run`.")):
+    """Rheology of a run: RUN/analysis.nc (tau_p, p_p, mu, I_*, St, r, momentum balance) and RUN/figures/."""
+    from bedload.rheology.commands import analyze_command
+
+    for name, path in analyze_command(run_dir).items():
+        console.print(f"  {name:<16} {path}")
+
+
+@app.command()
+@user_errors
+def fit(
+    runs: list[Path] = typer.Argument(..., help="Run directories."),
+    out: Path = typer.Option(..., "--out", help="Result file (.json); figures are written next to it."),
+    range_: str = typer.Option("1e-2:3", "--range", help="Inertial-number range LOW:HIGH."),
+    inertial: str = typer.Option("dry", "--inertial", help="dry or turb."),
+    phi_max: Optional[float] = typer.Option(None, "--phi-max", help="Fix phi_max (default: fitted)."),
+):
+    """Fit mu(I) and phi(I) on the pooled rheology points of several runs, with bootstrap intervals."""
+    from bedload.rheology.commands import fit_command, parse_range
+
+    result = fit_command(runs, out, parse_range(range_), inertial, phi_max)
+    for key in ("mu_s", "mu_2", "I0", "phi_max", "b"):
+        low, high = result[key + "_ci"]
+        console.print(f"  {key:<8} {result[key]:.4g}  [{low:.4g}, {high:.4g}]")
+    console.print(f"  better collapse: I_{result['better_collapse']}")
+    for name, path in result["files"].items():
+        console.print(f"  {name:<16} {path}")
+
+
 def run() -> None:  # pragma: no cover - entry point for python -m bedload
     app(prog_name="bedload")
 

@@ -94,7 +94,7 @@ class ProfileSampler(Operation):
         qs, qs_star = sim.transport_scalars(last["phi"], last["vx_p"])
         return {
             "phi": last["phi"],
-            "vx_p": last["vx_p"],
+            "qs_density": last["phi"] * last["vx_p"],
             "vx_f": fluid.interpolate(centres),
             "drag_density": last["drag_density"],
             "reynolds_stress": np.interp(centres, z_faces, last["reynolds_stress_faces"]),

@@ -11,7 +11,8 @@ import bedload
 
 PROFILE_ATTRS = {
     "phi": ("1", "solid volume fraction"),
-    "vx_p": ("m/s", "solid streamwise velocity <v_x>^s"),
+    "qs_density": ("m/s", "transport rate density <q_s> = phi <v_x>^s"),
+    "vx_p": ("m/s", "solid streamwise velocity <v_x>^s = <phi v_x>_t / <phi>_t"),
     "vx_f": ("m/s", "fluid streamwise velocity <u_x>^f"),
     "drag_density": ("N/m3", "streamwise drag force density n<f_x> on the grains"),
     "reynolds_stress": ("Pa", "Reynolds shear stress R_xz"),
@@ -38,8 +39,21 @@ def global_attrs(sim, **extra) -> dict:
             "device": sim.device, **extra}
 
 
+def solid_velocity(mean: dict, stderr: dict) -> tuple[np.ndarray, np.ndarray]:
+    """<v_x>^s as the time mean of the flux phi v_x over the time mean of phi (NaN where no solid was ever
+    seen): averaging the slice velocity itself would count empty instants as v = 0 and bias dilute slices
+    low. The standard error neglects the (smaller) relative error of phi."""
+    phi = np.asarray(mean["phi"])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        vx = np.where(phi > 0, np.asarray(mean["qs_density"]) / phi, np.nan)
+        err = np.where(phi > 0, np.asarray(stderr["qs_density"]) / phi, np.nan)
+    return vx, err
+
+
 def profiles_dataset(sim, mean: dict, stderr: dict, samples: int) -> xr.Dataset:
     """Time-averaged profiles on the slice centres; ``NAME_stderr`` from block averaging."""
+    mean, stderr = dict(mean), dict(stderr)
+    mean["vx_p"], stderr["vx_p"] = solid_velocity(mean, stderr)
     data = {}
     for name, (units, long_name) in PROFILE_ATTRS.items():
         if name not in mean:
