@@ -1,0 +1,175 @@
+"""One campaign run as a Dask task: choose the water depth (EE model) for a Shields target, run or resume
+the coupled simulation in ``DIR/runs/<name>/``, and return the run's summary row.
+
+The task never raises for a failed run: it returns a row with ``status = "failed"`` and the error on one
+line, so one bad run does not stop the others. A worker killed mid-run loses nothing but the time since the
+run's last checkpoint: the task (retried by Dask, or submitted again when the campaign is restarted) finds
+``checkpoint.npz`` and resumes from it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import socket
+import time
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from bedload.case import case_from_dict
+from bedload.io.atomic import write_text
+
+STATUS_DONE, STATUS_FAILED, STATUS_PENDING, STATUS_RUNNING = "done", "failed", "pending", "running"
+
+
+def run_dir(out_dir: Path, name: str) -> Path:
+    return Path(out_dir) / "runs" / name
+
+
+def _read_json(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def read_run_row(out_dir: Path, spec: dict[str, Any]) -> dict[str, Any]:
+    """The summary row of a run from what is on disk (profiles.nc, target.json, status.json)."""
+    rdir = run_dir(out_dir, spec["name"])
+    row: dict[str, Any] = {"name": spec["name"], "status": STATUS_PENDING,
+                           "shields_target": spec.get("shields_target")}
+    target = _read_json(rdir / "target.json")
+    row.update({k: target[k] for k in ("water_depth_d", "ee_shields", "ee_qs_star") if k in target})
+    status = _read_json(rdir / "status.json")
+    profiles = rdir / "profiles.nc"
+    if profiles.is_file():
+        import xarray as xr
+
+        try:
+            with xr.open_dataset(profiles, engine="h5netcdf") as ds:
+                for key in ("shields", "qs_star", "qs"):
+                    row[key] = float(ds[key])
+                    row[key + "_stderr"] = float(ds[key + "_stderr"])
+                row["steady_state_reached"] = int(ds.attrs.get("steady_state_reached", 0))
+                row["wall_seconds_per_simulated_second"] = float(ds.attrs.get("wall_seconds_per_simulated_second",
+                                                                             math.nan))
+                case = case_from_dict(tomllib.loads(ds.attrs["case"]), source=str(profiles))
+                row["water_depth_d"] = case.channel.water_depth
+                row["averaging_duration"] = float(ds.attrs.get("averaging_duration", math.nan))
+        except Exception as error:  # unreadable file: report it, do not crash the summary
+            row.update(status=STATUS_FAILED, error=f"cannot read {profiles}: {type(error).__name__}: {error}")
+            return row
+        row["status"] = STATUS_DONE
+        for key in ("wall_time_s", "sim_wall_time_s", "simulated_time_s", "particles", "particle_steps", "device",
+                    "worker"):
+            if key in status:
+                row[key] = status[key]
+        return row
+    if status.get("status") == STATUS_FAILED:
+        row.update(status=STATUS_FAILED, error=status.get("error", ""))
+        for key in ("wall_time_s", "simulated_time_s", "device", "worker"):
+            if key in status:
+                row[key] = status[key]
+    return row
+
+
+def _one_line(error: BaseException) -> str:
+    text = " ".join(str(error).split())
+    return f"{type(error).__name__}: {text}" if text else type(error).__name__
+
+
+def _worker_name() -> str:
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().name)
+    except Exception:
+        return socket.gethostname()
+
+
+def resolve_device(device: str) -> str:
+    """``cuda:auto`` (the local GPU cluster) becomes ``cuda:<k>`` with k the worker's index modulo the number of
+    visible GPUs; anything else is passed through (a ``dask worker --resources GPU=1`` started with
+    CUDA_VISIBLE_DEVICES set uses plain ``cuda``)."""
+    if device != "cuda:auto":
+        return device
+    try:
+        from distributed import get_worker
+
+        index = int(get_worker().name)
+    except Exception:
+        index = 0
+    from bedload.warp_runtime import init_warp
+
+    count = max(init_warp().get_cuda_device_count(), 1)
+    return f"cuda:{index % count}"
+
+
+def prepare_case(spec: dict[str, Any], rdir: Path, rtol: float) -> Path:
+    """Write ``RUN/input.toml``: the run's case with the water depth chosen by the EE model for a Shields
+    target (and ``RUN/target.json`` with what the EE model predicts). Done once: reused when present."""
+    case_file = rdir / "input.toml"
+    if case_file.is_file():
+        return case_file
+    case = case_from_dict(tomllib.loads(spec["case"]), source=f"run {spec['name']}")
+    target = spec.get("shields_target")
+    info: dict[str, Any] = {"shields_target": target}
+    if target is not None:
+        from bedload.twophase import water_depth_for_shields
+
+        started = time.perf_counter()
+        depth, solution = water_depth_for_shields(case, float(target), rtol=rtol)
+        case = case.with_updates(channel={"water_depth": float(depth)})
+        info.update(water_depth_d=float(depth), ee_shields=float(solution.shields),
+                    ee_qs_star=float(solution.qs_star), ee_seconds=time.perf_counter() - started)
+    else:
+        info.update(water_depth_d=case.channel.water_depth)
+    rdir.mkdir(parents=True, exist_ok=True)
+    write_text(rdir / "target.json", json.dumps(info, indent=2) + "\n")
+    write_text(case_file, case.to_toml())
+    return case_file
+
+
+def execute_run(spec: dict[str, Any], out_dir: str, device: str = "cpu", rtol: float = 0.005) -> dict[str, Any]:
+    """Run (or resume, or skip when complete) one campaign run; returns its summary row. Never raises."""
+    out_dir = Path(out_dir)
+    rdir = run_dir(out_dir, spec["name"])
+    if (rdir / "profiles.nc").is_file():
+        return read_run_row(out_dir, spec)
+    started = time.perf_counter()
+    worker = _worker_name()
+    device = resolve_device(device)
+    sim = None
+    try:
+        rdir.mkdir(parents=True, exist_ok=True)
+        case_file = prepare_case(spec, rdir, rtol)
+        from bedload.coupling.run import run_case
+
+        resume = (rdir / "checkpoint.npz").is_file() and (rdir / "case.toml").is_file()
+        sim, _ = run_case(None if resume else case_file, rdir, device=device, resume=resume)
+        if sim.phase != "done":
+            raise RuntimeError(f"run stopped at t = {sim.time:.3f} s before the averaging was complete")
+        status = {"status": STATUS_DONE}
+    except BaseException as error:  # noqa: BLE001 - the campaign reports every failure and goes on
+        if isinstance(error, (KeyboardInterrupt, SystemExit)):
+            raise
+        status = {"status": STATUS_FAILED, "error": _one_line(error)}
+    status.update(wall_time_s=time.perf_counter() - started, device=device, worker=worker)
+    if sim is not None:
+        n = int(sim.system.positions.shape[0])
+        steps = int(sim.system.step) if hasattr(sim.system, "step") else 0
+        status.update(simulated_time_s=float(sim.time), particles=n, particle_steps=n * steps,
+                      sim_wall_time_s=float(sim.wall_time))
+    try:
+        rdir.mkdir(parents=True, exist_ok=True)
+        write_text(rdir / "status.json", json.dumps(status, indent=2) + "\n")
+    except OSError:
+        pass
+    row = read_run_row(out_dir, spec)
+    if status["status"] == STATUS_FAILED:
+        row.update(status=STATUS_FAILED, error=status["error"])
+    return row
+
+
+__all__ = ["execute_run", "read_run_row", "prepare_case", "run_dir", "resolve_device"]

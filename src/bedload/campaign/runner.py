@@ -1,0 +1,303 @@
+"""Run a campaign on Dask distributed; ``DIR/summary.csv`` lists every run.
+
+Layout of a campaign directory::
+
+    DIR/campaign.toml        copy of the campaign file as given
+    DIR/campaign.json        the resolved runs (name, parameters, case) - checked on restart
+    DIR/summary.csv          one row per run (atomic, rewritten whenever a run finishes)
+    DIR/runs/<name>/         the run: input.toml (case with the chosen water depth), target.json (EE
+                             prediction), and what `bedload run` writes (case.toml, log.txt,
+                             checkpoint.npz, timeseries.nc, profiles.nc), status.json (wall time, worker)
+    DIR/report/index.html    written by `bedload report DIR`
+
+By default a ``LocalCluster`` with one single-threaded worker process per core runs one run per worker.
+``scheduler`` connects to a running cluster instead (address string, ``distributed.Client`` or a
+``Cluster`` object such as dask-jobqueue's ``SLURMCluster``). Runs with ``device="cuda"`` ask each task
+for ``resources={"GPU": 1}``, so a worker started with ``--resources GPU=1`` runs one at a time.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from bedload.errors import InputError
+from bedload.io.atomic import write_text
+
+from .execute import STATUS_DONE, STATUS_FAILED, STATUS_PENDING, execute_run, read_run_row
+from .spec import Campaign, RunSpec, load_campaign
+
+CASE_COLUMNS = ["s_minus_one", "diameter_mm", "restitution", "friction", "seed", "slope", "cell_length",
+                "cell_width", "mobile_layers", "averaging_duration_set"]
+RESULT_COLUMNS = ["shields_target", "shields", "shields_stderr", "qs_star", "qs_star_stderr", "qs", "qs_stderr",
+                  "water_depth_d", "ee_shields", "ee_qs_star", "steady_state_reached", "particles",
+                  "particle_steps", "simulated_time_s", "wall_time_s", "sim_wall_time_s",
+                  "wall_seconds_per_simulated_second", "device", "worker",
+                  "error"]
+COVERED = {"s_minus_one", "diameter", "restitution", "friction", "seed", "slope", "cell_size", "cell_length",
+           "cell_width", "mobile_layers", "averaging_duration", "shields", "water_depth"}
+
+
+@dataclass
+class CampaignSummary:
+    """What a campaign run returns: one row (dict) per run, in campaign order, and where it is written."""
+
+    path: Path
+    rows: list[dict[str, Any]]
+    columns: list[str]
+    executed: int = 0                 # runs executed (or attempted) by this call
+    skipped: int = 0                  # runs already complete before this call
+    wall_time_s: float = 0.0
+    workers: int = 0
+
+    def count(self, status: str) -> int:
+        return sum(1 for r in self.rows if r.get("status") == status)
+
+    @property
+    def done(self) -> int:
+        return self.count(STATUS_DONE)
+
+    @property
+    def failed(self) -> int:
+        return self.count(STATUS_FAILED)
+
+    @property
+    def pending(self) -> int:
+        return self.count(STATUS_PENDING)
+
+    def row(self, name: str) -> dict[str, Any]:
+        return next(r for r in self.rows if r["name"] == name)
+
+
+def _case_columns(spec: RunSpec) -> dict[str, Any]:
+    c = spec.case
+    return {"s_minus_one": c.particles.density / c.fluid.density - 1.0, "diameter_mm": c.d * 1e3,
+            "restitution": c.particles.restitution, "friction": c.particles.friction, "seed": c.numerics.seed,
+            "slope": c.channel.slope, "cell_length": c.channel.cell_length, "cell_width": c.channel.cell_width,
+            "mobile_layers": c.channel.mobile_layers, "averaging_duration_set": c.numerics.averaging_duration}
+
+
+def summary_columns(campaign: Campaign) -> list[str]:
+    extra = [k for k in campaign.parameter_names if k not in COVERED]
+    return ["name", "status"] + CASE_COLUMNS + extra + RESULT_COLUMNS
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return "" if math.isnan(value) else f"{value:.6g}"
+    return str(value)
+
+
+def write_summary(path: Path, columns: list[str], rows: list[dict[str, Any]]) -> Path:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(columns)
+    for row in rows:
+        writer.writerow([_cell(row.get(c)) for c in columns])
+    return write_text(path, buffer.getvalue())
+
+
+def read_summary(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def _spec_payload(spec: RunSpec) -> dict[str, Any]:
+    return spec.to_dict()
+
+
+def _row(spec: RunSpec, found: dict[str, Any]) -> dict[str, Any]:
+    row = {"name": spec.name, **_case_columns(spec)}
+    for key, value in spec.parameters.items():
+        if key not in COVERED:
+            row[key] = value
+    row.update(found)
+    row["shields_target"] = spec.shields_target
+    return row
+
+
+def _check_directory(campaign: Campaign, out: Path) -> None:
+    """Refuse an output directory that is a file or holds another campaign with different runs."""
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out: {out} exists and is not a directory")
+    previous = out / "campaign.json"
+    if not previous.is_file():
+        return
+    try:
+        old = {r["name"]: r for r in json.loads(previous.read_text())["runs"]}
+    except (ValueError, KeyError, TypeError):
+        raise InputError(f"--out: {previous} is not a campaign description (remove it or use another --out)") from None
+    for spec in campaign.runs:
+        if spec.name in old and old[spec.name].get("case") != spec.case.to_toml():
+            raise InputError(f"--out: run '{spec.name}' in {out} was made with other parameters than in this "
+                             "campaign file (use another --out, or remove that run directory)")
+        if spec.name in old and old[spec.name].get("shields_target") != spec.shields_target:
+            raise InputError(f"--out: run '{spec.name}' in {out} has another Shields target than in this campaign "
+                             "file (use another --out)")
+
+
+def _check_options(device: str, workers: int | None, resources: dict | None) -> None:
+    if device not in ("cpu", "cuda"):
+        raise InputError(f"--device: must be cpu or cuda (got {device!r})")
+    if workers is not None and (not isinstance(workers, int) or isinstance(workers, bool) or workers < 1):
+        raise InputError(f"--workers: must be an integer >= 1 (got {workers!r})")
+    for key, amount in (resources or {}).items():
+        if not (isinstance(amount, (int, float)) and amount > 0):
+            raise InputError(f"resources: {key} must be > 0 (got {amount!r})")
+
+
+def _local_cluster(n_workers: int, device: str, resources: dict[str, float]):
+    from distributed import LocalCluster
+
+    kwargs: dict[str, Any] = dict(n_workers=n_workers, threads_per_worker=1, processes=True,
+                                  dashboard_address=None, env={"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+                                                               "OPENBLAS_NUM_THREADS": "1"})
+    if resources:
+        kwargs["resources"] = dict(resources)
+    return LocalCluster(**kwargs)
+
+
+def _gpu_count() -> int:
+    try:
+        from bedload.warp_runtime import init_warp
+
+        return int(init_warp().get_cuda_device_count())
+    except Exception:
+        return 0
+
+
+def open_client(scheduler=None, workers: int | None = None, device: str = "cpu",
+                resources: dict[str, float] | None = None):
+    """(client, owned objects to close, device string for the tasks)."""
+    from distributed import Client
+
+    resources = dict(resources or {})
+    task_device = device
+    if scheduler is None:
+        if device == "cuda":
+            n = workers or _gpu_count()
+            if n < 1:
+                raise InputError("--device cuda: no CUDA device visible on this machine (use --scheduler with GPU "
+                                 "workers, or --device cpu)")
+            resources.setdefault("GPU", 1)
+            task_device = "cuda:auto"      # worker k uses cuda:k
+        else:
+            n = workers or os.cpu_count() or 1
+        cluster = _local_cluster(n, device, resources)
+        client = Client(cluster)
+        return client, [client, cluster], task_device
+    if isinstance(scheduler, Client):
+        return scheduler, [], task_device
+    if isinstance(scheduler, (str, os.PathLike)):
+        client = Client(str(scheduler))
+        if workers:
+            client.wait_for_workers(workers, timeout=600)
+        return client, [client], task_device
+    if hasattr(scheduler, "scheduler_address"):   # a Cluster object (LocalCluster, SLURMCluster, ...)
+        if workers and hasattr(scheduler, "scale"):
+            scheduler.scale(workers)
+        client = Client(scheduler)
+        return client, [client], task_device
+    raise InputError(f"--scheduler: expected an address such as tcp://host:8786 (got {scheduler!r})")
+
+
+def run_campaign(campaign_file, out_dir, scheduler=None, workers: int | None = None,
+                 progress: Callable[[int, int, dict[str, Any]], None] | None = None, device: str | None = None,
+                 resources: dict[str, float] | None = None, retries: int = 2) -> CampaignSummary:
+    """Run every incomplete run of a campaign in ``out_dir`` on Dask; returns the summary.
+
+    ``scheduler``: None (a LocalCluster of ``workers`` single-threaded processes, default one per core, or
+    one per GPU with ``device="cuda"``), an address, a ``Client`` or a ``Cluster``. ``device`` and
+    ``resources`` override the campaign file's ``[execution]``; ``cuda`` implies ``resources={"GPU": 1}``.
+    ``progress(done, total, row)`` is called after each finished run (total = runs executed by this call).
+    ``retries``: how often Dask re-runs a task whose worker died (the run resumes from its checkpoint).
+    Complete runs (``profiles.nc`` present) are never run again; failed runs are reported (status
+    ``failed`` and the error in summary.csv) and attempted again the next time the campaign is started.
+    Raises InputError for bad input before anything is written."""
+    started = time.perf_counter()
+    campaign = load_campaign(campaign_file)
+    device = device or campaign.device
+    resources = dict(campaign.resources if resources is None else resources)
+    _check_options(device, workers, resources)
+    if device == "cuda" and scheduler is not None:
+        resources.setdefault("GPU", 1)
+    out = Path(out_dir)
+    _check_directory(campaign, out)
+
+    out.mkdir(parents=True, exist_ok=True)
+    write_text(out / "campaign.toml", Path(campaign_file).read_text())
+    payload = {"name": campaign.name, "description": campaign.description, "source": str(campaign_file),
+               "device": device, "resources": resources, "runs": [_spec_payload(r) for r in campaign.runs]}
+    write_text(out / "campaign.json", json.dumps(payload, indent=1) + "\n")
+    columns = summary_columns(campaign)
+    rows: dict[str, dict[str, Any]] = {}
+    todo: list[RunSpec] = []
+    for spec in campaign.runs:
+        found = read_run_row(out, _spec_payload(spec))
+        rows[spec.name] = _row(spec, found)
+        if found["status"] != STATUS_DONE:
+            todo.append(spec)
+    summary_path = out / "summary.csv"
+
+    def flush():
+        write_summary(summary_path, columns, [rows[s.name] for s in campaign.runs])
+
+    flush()
+    summary = CampaignSummary(summary_path, [], columns, skipped=len(campaign.runs) - len(todo))
+    if todo:
+        summary.workers = _execute(campaign, out, todo, rows, flush, scheduler, workers, device, resources,
+                                   retries, progress)
+        summary.executed = len(todo)
+    summary.rows = [rows[s.name] for s in campaign.runs]
+    summary.wall_time_s = time.perf_counter() - started
+    return summary
+
+
+def _execute(campaign, out, todo, rows, flush, scheduler, workers, device, resources, retries, progress) -> int:
+    from distributed import as_completed
+
+    client, owned, task_device = open_client(scheduler, workers, device, resources)
+    futures = {}
+    try:
+        n_workers = len(client.scheduler_info().get("workers", {}))
+        for rank, spec in enumerate(todo):
+            future = client.submit(execute_run, _spec_payload(spec), str(out.resolve()), task_device,
+                                   campaign.targeting_rtol, key=f"bedload-run-{spec.name}-{os.urandom(4).hex()}",
+                                   resources=resources or None, retries=retries, pure=False,
+                                   priority=len(todo) - rank)
+            futures[future] = spec
+        for done, future in enumerate(as_completed(futures), start=1):
+            spec = futures[future]
+            try:
+                found = future.result()
+            except Exception as error:  # KilledWorker after the retries, a lost scheduler, ...
+                found = read_run_row(out, _spec_payload(spec))
+                found.update(status=STATUS_FAILED, error=f"{type(error).__name__}: {' '.join(str(error).split())}")
+            rows[spec.name] = _row(spec, found)
+            flush()
+            if progress is not None:
+                progress(done, len(todo), rows[spec.name])
+        return n_workers
+    except BaseException:
+        for future in futures:
+            future.cancel()
+        flush()
+        raise
+    finally:
+        for obj in owned:
+            try:
+                obj.close()
+            except Exception:
+                pass
+
+
+__all__ = ["run_campaign", "CampaignSummary", "write_summary", "read_summary", "summary_columns", "open_client"]
