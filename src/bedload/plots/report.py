@@ -39,6 +39,7 @@ PAPER_VALUES = {"mu_s": PAPER_BEDLOAD.mu_s, "mu_2": PAPER_BEDLOAD.mu_2, "I0": PA
                 "phi_max": PAPER_BEDLOAD.phi_max, "b": PAPER_BEDLOAD.dilatancy}
 N_BOOTSTRAP = 200
 EE_SWEEP_POINTS = 8
+MIN_RUNS_FOR_EE_FIT = 3
 
 
 @dataclass
@@ -459,8 +460,11 @@ def build_report(campaign_dir, echo: Callable[[str], None] | None = None, n_boot
 
             say(f"report: EE sweep ({label})")
             ee_curves[label] = sweep(ee_case(base_run.case, fitted), targets)
-        if fit is not None:
+        if fit is not None and fit.get("n_runs", 0) >= MIN_RUNS_FOR_EE_FIT:
             _guard(sec, "EE curve with the fitted rheology", lambda: sweep_with("fitted rheology", fit))
+        elif fit is not None:
+            sec.notes.append(f"the fit comes from {fit.get('n_runs')} run(s), fewer than {MIN_RUNS_FOR_EE_FIT}: "
+                             "no EE curve with the fitted rheology (it would not be a campaign's rheology)")
         _guard(sec, "EE curve with the paper's rheology", lambda: sweep_with("paper's rheology", None))
     else:
         sec.notes.append("no finished run: no EE curve (its case comes from a run)")
@@ -486,10 +490,11 @@ def build_report(campaign_dir, echo: Callable[[str], None] | None = None, n_boot
         def compare():
             from bedload.twophase import water_depth_for_shields
 
-            label = "fitted rheology" if fit is not None else "paper's rheology"
+            use_fit = fit if fit is not None and fit.get("n_runs", 0) >= MIN_RUNS_FOR_EE_FIT else None
+            label = "fitted rheology" if use_fit is not None else "paper's rheology"
             pairs = []
             for run in group:
-                _, sol = water_depth_for_shields(ee_case(run.case, fit), run.shields)
+                _, sol = water_depth_for_shields(ee_case(run.case, use_fit), run.shields)
                 pairs.append((run, sol, label))
             sec.figures.append((plot_ee_el_profiles(pairs, figdir / "ee_el_profiles.png"),
                                 f"φ, <v_x>^s and q_s against the height above the nominal bed top z_b (paper figure 9), "

@@ -1,0 +1,262 @@
+"""Campaigns: validation of campaign files, the smoke campaign on a 2-worker local cluster, a failing run,
+interruption and restart without re-running finished runs, the report."""
+
+import csv
+import json
+import shutil
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from bedload.campaign import campaign_command, load_campaign, parse_campaign, report_command, run_campaign
+from bedload.campaign.cost import estimate_campaign_cost, fit_cost_model
+from bedload.errors import InputError
+
+ROOT = Path(__file__).resolve().parents[2]
+SMOKE = ROOT / "examples" / "campaigns" / "smoke.toml"
+
+TINY_BASE = """
+[base]
+name = "tiny"
+[base.channel]
+cell_length = 4
+cell_width = 4
+mobile_layers = 3
+water_depth = 6
+[base.numerics]
+max_spinup_duration = "0.2 s"
+averaging_duration = "0.2 s"
+sample_period = "0.05 s"
+checkpoint_period = "0.1 s"
+"""
+
+
+def read_csv(path):
+    with open(path, newline="") as handle:
+        return {row["name"]: row for row in csv.DictReader(handle)}
+
+
+@pytest.fixture(scope="module")
+def smoke_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("campaign") / "smoke"
+    seen = []
+    summary = run_campaign(SMOKE, out, workers=2, progress=lambda done, total, row: seen.append((done, total, row)))
+    return out, summary, seen
+
+
+# --- campaign files --------------------------------------------------------------------------------------
+def test_example_campaigns_validate_with_the_paper_parameters():
+    table2 = load_campaign(ROOT / "examples" / "campaigns" / "paper_table2.toml")
+    assert len(table2.runs) == 27
+    r = table2.run("r1d12s3")
+    assert r.shields_target == pytest.approx(0.596)
+    assert r.case.particles.density == pytest.approx(1750.0)
+    assert r.case.d == pytest.approx(0.012)
+    assert (r.case.channel.cell_length, r.case.channel.cell_width, r.case.channel.slope) == (30, 30, 0.05)
+    assert r.case.particles.restitution == 0.5 and r.case.particles.friction == 0.4
+    assert r.case.numerics.averaging_duration == 300 and r.case.numerics.sample_period == pytest.approx(0.1)
+    realistic = load_campaign(ROOT / "examples" / "campaigns" / "paper_realistic.toml")
+    assert len(realistic.runs) == 30
+    targets = sorted({r.shields_target for r in realistic.runs})
+    assert targets[0] == pytest.approx(0.04) and targets[-1] == pytest.approx(0.7)
+    assert {r.case.particles.density for r in realistic.runs} == {2500.0}
+    smoke = load_campaign(SMOKE)
+    assert [r.name for r in smoke.runs] == ["smoke_d3_t0.15", "smoke_d3_t0.40", "smoke_d6_t0.15", "smoke_d6_t0.40"]
+
+
+def test_parameters_map_onto_case_fields():
+    data = {"base": {"fluid": {"density": 1025.0}}, "run_name": "c{cell_size:g}_e{restitution}_s{seed}",
+            "product": {"s_minus_one": [1.0], "cell_size": [8], "restitution": [0.3], "seed": [7],
+                        "water_depth": ["5 d"], "fluid.mixing_phi_max": [0.6], "averaging_duration": ["2 min"]}}
+    run = parse_campaign(data).runs[0]
+    c = run.case
+    assert run.name == "c8_e0.3_s7" and c.name == "c8_e0.3_s7"
+    assert c.particles.density == pytest.approx(2050.0)          # (1 + s-1) rho_f
+    assert (c.channel.cell_length, c.channel.cell_width, c.channel.water_depth) == (8, 8, 5)
+    assert c.particles.restitution == 0.3 and c.numerics.seed == 7 and c.fluid.mixing_phi_max == 0.6
+    assert c.numerics.averaging_duration == 120.0
+    assert run.shields_target is None
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[product]\nshields = [0.1]\n[[runs]]\nshields = 0.2\n", "either a [product] table or [[runs]]"),
+    ("colour = 1\n[product]\nshields = [0.1]\n", "unknown key 'colour'"),
+    ("[product]\nsheilds = [0.1]\n", "unknown parameter 'sheilds'"),
+    ("[product]\nshields = [-0.1]\n", "shields: must be > 0.0"),
+    ("[product]\ndiameter = ['6 kg']\n", "diameter: unit 'kg' is not a unit of length"),
+    ("[product]\nrestitution = [1.5]\n", "particles.restitution"),
+    ("[product]\nshields = [0.1, 0.2]\nwater_depth = [3]\n", "either shields (a target) or water_depth"),
+    ("run_name = 'same'\n[product]\nshields = [0.1, 0.2]\n", "used twice"),
+    ("run_name = '{nope}'\n[product]\nshields = [0.1]\n", "unknown field 'nope'"),
+    ("base = 'missing.toml'\n[product]\nshields = [0.1]\n", "does not exist"),
+    ("[execution]\ndevice = 'tpu'\n[product]\nshields = [0.1]\n", "execution.device"),
+    ("[product]\nshields = [0.1\n", "not valid TOML"),
+])
+def test_bad_campaign_files_give_one_line_errors(tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    with pytest.raises(InputError) as info:
+        campaign_command(path, out)
+    text = str(info.value)
+    assert message in text and "\n" not in text and str(path) in text
+    assert not out.exists()                      # nothing written
+
+
+def test_bad_options_and_directories_are_refused_before_writing(tmp_path):
+    out = tmp_path / "out"
+    with pytest.raises(InputError, match="--device"):
+        campaign_command(SMOKE, out, device="gpu")
+    with pytest.raises(InputError, match="--workers"):
+        campaign_command(SMOKE, out, workers=0)
+    with pytest.raises(InputError, match="does not exist"):
+        campaign_command(tmp_path / "none.toml", out)
+    assert not out.exists()
+    with pytest.raises(InputError, match="no summary.csv"):
+        report_command(tmp_path)
+
+
+# --- execution --------------------------------------------------------------------------------------------
+def test_smoke_campaign_completes_on_two_workers(smoke_dir):
+    out, summary, seen = smoke_dir
+    assert summary.done == 4 and summary.failed == 0 and summary.pending == 0 and summary.workers == 2
+    assert [s[0] for s in seen] == [1, 2, 3, 4] and all(s[1] == 4 for s in seen)
+    rows = read_csv(out / "summary.csv")
+    assert set(rows) == {"smoke_d3_t0.15", "smoke_d3_t0.40", "smoke_d6_t0.15", "smoke_d6_t0.40"}
+    for name, row in rows.items():
+        assert row["status"] == "done" and row["error"] == ""
+        target = float(row["shields_target"])
+        assert float(row["ee_shields"]) == pytest.approx(target, rel=0.01)   # EE chose the depth for the target
+        assert 0.3 * target < float(row["shields"]) < 2 * target             # what the EL run reached
+        assert float(row["qs_star"]) == float(row["qs_star"]) and row["qs_star_stderr"] != ""
+        case = tomllib.loads((out / "runs" / name / "case.toml").read_text())    # the run used that depth
+        assert case["channel"]["water_depth"] == pytest.approx(float(row["water_depth_d"]), rel=1e-5)
+        assert (out / "runs" / name / "profiles.nc").is_file()
+    # a larger target needs a deeper flow
+    assert float(rows["smoke_d6_t0.40"]["water_depth_d"]) > 2 * float(rows["smoke_d6_t0.15"]["water_depth_d"])
+    assert len({rows[n]["worker"] for n in rows}) == 2                       # both workers ran runs
+    meta = json.loads((out / "campaign.json").read_text())
+    assert [r["name"] for r in meta["runs"]] == list(rows)
+
+
+def test_failed_run_is_reported_and_does_not_stop_the_others(tmp_path):
+    # particles.stiffness = 0.5 N/m passes validation, but such soft grains never settle: SimulationError
+    path = tmp_path / "fail.toml"
+    path.write_text(TINY_BASE + '\n[[runs]]\nname = "good"\nwater_depth = 6\n'
+                    '\n[[runs]]\nname = "soft"\nwater_depth = 6\nstiffness = "0.5 N/m"\n')
+    summary = run_campaign(path, tmp_path / "out", workers=2)
+    rows = read_csv(tmp_path / "out" / "summary.csv")
+    assert rows["good"]["status"] == "done" and rows["soft"]["status"] == "failed"
+    assert "SimulationError" in rows["soft"]["error"] and "settle" in rows["soft"]["error"]
+    assert summary.done == 1 and summary.failed == 1
+    # the report still builds, with the failure in its run table
+    index = report_command(tmp_path / "out")
+    page = index.read_text()
+    assert "soft" in page and "SimulationError" in page
+
+
+def test_interrupted_campaign_restarts_without_rerunning_finished_runs(tmp_path):
+    path = tmp_path / "restart.toml"
+    path.write_text('run_name = "h{water_depth:g}"\n' + TINY_BASE + '\n[product]\nwater_depth = [5, 6, 7]\n')
+    out = tmp_path / "out"
+
+    class Stop(Exception):
+        pass
+
+    def stop_after_first(done, total, row):
+        raise Stop(row["name"])
+
+    with pytest.raises(Stop) as info:
+        run_campaign(path, out, workers=1, progress=stop_after_first)
+    first = str(info.value)
+    rows = read_csv(out / "summary.csv")
+    assert rows[first]["status"] == "done"
+    assert sum(r["status"] == "done" for r in rows.values()) == 1
+    finished = out / "runs" / first
+    stamps = {p.name: p.stat().st_mtime_ns for p in finished.iterdir()}
+    log = (finished / "log.txt").read_text()
+
+    summary = run_campaign(path, out, workers=1)
+    assert summary.done == 3 and summary.skipped == 1 and summary.executed == 2
+    assert {p.name: p.stat().st_mtime_ns for p in finished.iterdir()} == stamps   # nothing touched
+    assert (finished / "log.txt").read_text() == log
+    again = run_campaign(path, out, workers=1)                    # complete: nothing submitted at all
+    assert again.executed == 0 and again.skipped == 3 and again.done == 3
+
+
+def test_restart_with_changed_parameters_is_refused(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text(TINY_BASE + '\n[[runs]]\nname = "a"\nwater_depth = 6\n')
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "campaign.json").write_text(json.dumps({"runs": [{"name": "a", "case": "other", "shields_target": None}]}))
+    with pytest.raises(InputError, match="other parameters"):
+        run_campaign(path, out)
+
+
+def test_dask_resources_limit_runs_per_worker(tmp_path):
+    """A task asking for GPU=1 runs only on a worker that offers it (here a CPU worker started with the
+    resource, so the path the GPU set-up takes is exercised without a GPU)."""
+    from distributed import Client, LocalCluster
+
+    path = tmp_path / "res.toml"
+    path.write_text(TINY_BASE + '\n[execution]\nresources = {GPU = 1}\n[[runs]]\nname = "r"\nwater_depth = 6\n')
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, resources={"GPU": 1},
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        summary = run_campaign(path, tmp_path / "out", scheduler=client)
+        assert summary.done == 1
+        assert cluster.scheduler_address
+
+
+# --- report and cost --------------------------------------------------------------------------------------
+def test_report_builds_with_every_figure(smoke_dir):
+    out, summary, _ = smoke_dir
+    index = report_command(out)
+    assert index == out / "report" / "index.html"
+    page = index.read_text()
+    for name in ("smoke_d3_t0.15", "smoke_d3_t0.40", "smoke_d6_t0.15", "smoke_d6_t0.40"):
+        assert name in page
+    assert page.count("<img") >= 8 and page.count("data:image/png;base64,") == page.count("<img")
+    for title in ("Depth profiles of a representative run", "(St, r) plane", "Fitted bedload rheology",
+                  "Transport rate against the Shields number", "Euler-Euler against Euler-Lagrange profiles"):
+        assert title in page
+    assert "0.97" in page and "0.69" in page                     # the paper's values next to the fit
+    assert (out / "report" / "fit.json").is_file()
+    assert "src='figures" not in page                            # self-contained
+
+
+def test_report_notes_missing_pieces_instead_of_crashing(tmp_path, smoke_dir):
+    out, _, _ = smoke_dir
+    one = tmp_path / "one"
+    (one / "runs").mkdir(parents=True)
+    shutil.copytree(out / "runs" / "smoke_d3_t0.15", one / "runs" / "smoke_d3_t0.15")
+    rows = list(csv.DictReader(open(out / "summary.csv")))
+    with open(one / "summary.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerow(rows[0])
+        writer.writerow({**rows[1], "status": "pending"})
+    page = report_command(one).read_text()
+    assert "smoke_d3_t0.15" in page and "<img" in page and "1 pending" in page
+    # nothing finished: every section says what is missing
+    none = tmp_path / "none"
+    none.mkdir()
+    with open(none / "summary.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerow({**rows[1], "status": "pending"})
+    page = report_command(none).read_text()
+    assert "<img" not in page and page.count("class='note'") >= 5
+    assert "no finished run with a rheology analysis" in page and "nothing to fit" in page
+
+
+def test_cost_model_estimates_the_realistic_campaign(smoke_dir):
+    out, summary, _ = smoke_dir
+    model = fit_cost_model(summary.rows)
+    assert model.c_particle_step > 0
+    realistic = load_campaign(ROOT / "examples" / "campaigns" / "paper_realistic.toml")
+    estimate = estimate_campaign_cost(realistic, model, workers=2)
+    assert len(estimate["runs"]) == 30
+    assert estimate["wall_s"] >= estimate["core_seconds"] / 2
+    assert all(r["particles"] > 12000 for r in estimate["runs"])
