@@ -112,6 +112,10 @@ def test_bad_options_and_directories_are_refused_before_writing(tmp_path):
         campaign_command(SMOKE, out, workers=0)
     with pytest.raises(InputError, match="does not exist"):
         campaign_command(tmp_path / "none.toml", out)
+    from bedload.warp_runtime import cuda_available
+    if not cuda_available():
+        with pytest.raises(InputError, match="no CUDA device"):
+            campaign_command(SMOKE, out, device="cuda")
     assert not out.exists()
     with pytest.raises(InputError, match="no summary.csv"):
         report_command(tmp_path)

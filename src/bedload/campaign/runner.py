@@ -230,6 +230,9 @@ def run_campaign(campaign_file, out_dir, scheduler=None, workers: int | None = N
     _check_options(device, workers, resources)
     if device == "cuda" and scheduler is not None:
         resources.setdefault("GPU", 1)
+    if device == "cuda" and scheduler is None and _gpu_count() < 1:
+        raise InputError("--device cuda: no CUDA device visible on this machine (use --scheduler with GPU "
+                         "workers, or --device cpu)")
     out = Path(out_dir)
     _check_directory(campaign, out)
 
