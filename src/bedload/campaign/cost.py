@@ -11,8 +11,8 @@ When the measured runs span less than a factor 1.5 in N the two cannot be told a
 c_particle_step = mean(wall / (N S)), c_step = 0: all the overhead of small runs is charged per
 particle-step, so the estimate for large runs is an upper bound (flagged ``upper_bound``).
 
-A campaign's runs are then costed with N = mobile grains + fixed bottom grains (1.24 per d^2 of cell,
-the random sequential addition density of the rough bottom) and S = (max_spinup_duration +
+A campaign's runs are then costed with N = mobile grains + fixed bottom grains (1.18 per d^2 of cell,
+measured on 4d to 8d cells: 1.13-1.19) and S = (max_spinup_duration +
 averaging_duration) / dt_DEM (steady state usually comes before the longest spin-up: another upper
 bound), and scheduled longest first on the given number of single-core workers.
 """
@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-BOTTOM_GRAINS_PER_D2 = 1.24
+BOTTOM_GRAINS_PER_D2 = 1.18
 
 
 @dataclass
