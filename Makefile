@@ -18,9 +18,11 @@ demo: $(STAMP)
 	$(BIN)/bedload demo --out out/demo
 
 test: $(STAMP)
+	$(BIN)/python -m bedload.warp_runtime
 	$(BIN)/python -m pytest -n 2 --dist loadfile -q
 
 test-fast: $(STAMP)
+	$(BIN)/python -m bedload.warp_runtime
 	$(BIN)/python -m pytest -n 2 --dist loadfile -q -m "not slow"
 
 bench: $(STAMP)

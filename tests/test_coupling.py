@@ -25,6 +25,7 @@ from bedload.io.checkpoint import load_state
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = {"name": "small", "channel": {"cell_length": 4, "cell_width": 4, "mobile_layers": 3, "water_depth": 6},
          "numerics": {"max_spinup_duration": 0.3, "averaging_duration": 0.3, "checkpoint_period": 0.2,
+                      "steady_window": 0.1, "block_duration": 0.1,
                       "sample_period": 0.05}}
 
 
@@ -196,3 +197,20 @@ def test_cli_refuses_bad_case_before_writing(tmp_path):
     assert result.returncode == 2
     assert "channel.slope" in result.stderr and result.stderr.strip().count("\n") == 0
     assert not out.exists()
+
+
+def test_mean_flow_kinetic_stress_is_the_fluctuation_about_the_time_mean():
+    from bedload.coupling.outputs import derived_solid_profiles
+
+    rng = np.random.default_rng(5)
+    phi_t = rng.uniform(0.1, 0.6, size=(500, 2))             # 500 samples of 2 slices
+    v_t = rng.normal([1.0, 0.0, 0.1], [0.3, 0.1, 0.2], size=(500, 2, 3))
+    mean = {"phi": phi_t.mean(0), "phi_v": (phi_t[..., None] * v_t).mean(0),
+            "phi_vv": (phi_t[..., None, None] * v_t[..., :, None] * v_t[..., None, :]).mean(0)}
+    stderr = {k: np.zeros_like(v) for k, v in mean.items()}
+    out, _ = derived_solid_profiles(mean, stderr, rho_p=2500.0)
+    favre = (phi_t[..., None] * v_t).mean(0) / phi_t.mean(0)[:, None]
+    dv = v_t - favre
+    direct = -2500.0 * (phi_t[..., None, None] * dv[..., :, None] * dv[..., None, :]).mean(0)
+    assert out["sigma_kin_mean_flow"] == pytest.approx(direct, rel=1e-10, abs=1e-12)
+    assert out["vx_p"] == pytest.approx(favre[:, 0], rel=1e-12)

@@ -99,6 +99,12 @@ class Numerics(_Section):
     sample_period: Time = Field(0.1, gt=0, le=100.0, description="profile sampling period (s)")
     averaging_duration: Time = Field(300.0, gt=0, le=1e7, description="time averaged after steady state (s)")
     max_spinup_duration: Time = Field(60.0, gt=0, le=1e7, description="longest wait for steady state (s)")
+    steady_window: Time = Field(5.0, gt=0, le=1e5, description="window of the steady-state test: the means of "
+                                "Qs* and theta over the last two windows must agree (s)")
+    steady_tolerance: float = Field(0.03, gt=0, le=1.0, description="relative tolerance of the steady-state "
+                                    "test (-), on top of twice the combined standard error")
+    block_duration: Time = Field(2.0, gt=0, le=1e5, description="block length of the block-averaging "
+                                 "standard errors (s)")
     checkpoint_period: Time = Field(10.0, gt=0, le=1e7, description="simulated time between checkpoints (s)")
     seed: int = Field(0, ge=0, le=2**63 - 1, description="random seed (bed generation, fluctuations)")
 

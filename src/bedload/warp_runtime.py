@@ -40,3 +40,23 @@ def cuda_available() -> bool:
     """True when Warp sees at least one CUDA device."""
     wp = init_warp()
     return wp.get_cuda_device_count() > 0
+
+
+KERNEL_MODULES = ("bedload.dem.laws", "bedload.dem.kernels", "bedload.coupling.fluid_forces")
+
+
+def warm_kernel_cache(device: str = "cpu") -> None:
+    """Compile (or load from the cache) every Warp module of the package on ``device``.
+
+    ``make test`` runs this once before the parallel test workers start, so they never compile the same
+    module at the same time.
+    """
+    import importlib
+
+    wp = init_warp()
+    for name in KERNEL_MODULES:
+        wp.load_module(importlib.import_module(name), device=device)
+
+
+if __name__ == "__main__":
+    warm_kernel_cache()

@@ -72,3 +72,7 @@ def fluid_force_kernels(real) -> SimpleNamespace:
         drag_coefficient_sum[p] = drag_coefficient_sum[p] + k
 
     return SimpleNamespace(vec3=vec3, fluid_force=fluid_force, profile_at=profile_at)
+
+
+# Both precisions are built at import so the Warp module (and its cached binary) is the same in every process.
+FLUID_FORCE_KERNELS = {"float64": fluid_force_kernels(wp.float64), "float32": fluid_force_kernels(wp.float32)}

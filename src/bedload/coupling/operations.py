@@ -28,17 +28,17 @@ class TimeSeries(Operation):
 class SteadyState(Operation):
     """Starts the averaging once Qs* and theta have stopped drifting.
 
-    Criterion (checked every sample period): over the last two windows of ``window`` seconds, the means of
-    Qs* and of theta differ by less than ``tolerance`` times the later mean (Qs* floored at ``qs_floor`` so a
+    Criterion (checked every sample period): over the last two windows of ``numerics.steady_window`` seconds,
+    the means of Qs* and of theta differ by less than ``numerics.steady_tolerance`` times the later mean (Qs* floored at ``qs_floor`` so a
     bed at rest counts as steady) plus twice the combined standard error of the two means (block
     averaging). After ``max_spinup_duration`` the averaging starts anyway and the run is flagged not steady.
     """
 
-    def __init__(self, sim, window: float = 2.0, tolerance: float = 0.05, qs_floor: float = 1e-3):
+    def __init__(self, sim, qs_floor: float = 1e-3):
         n = sim.case.numerics
         self.trigger = Periodic(periods_in(n.sample_period, n.fluid_period))
-        self.window = periods_in(window, n.fluid_period)
-        self.tolerance = tolerance
+        self.window = periods_in(n.steady_window, n.fluid_period)
+        self.tolerance = n.steady_tolerance
         self.qs_floor = qs_floor
         self.max_periods = periods_in(n.max_spinup_duration, n.fluid_period)
 
@@ -73,11 +73,11 @@ class ProfileSampler(Operation):
     """Samples the depth profiles every sample period during the averaging and time-averages them
     (block averaging for the standard errors); ends the run when the averaging duration is complete."""
 
-    def __init__(self, sim, block_duration: float = 2.0):
+    def __init__(self, sim):
         n = sim.case.numerics
         every = periods_in(n.sample_period, n.fluid_period)
         self.trigger = Periodic(every)
-        self.averager = BlockAverager(max(1, int(round(block_duration / n.sample_period))))
+        self.averager = BlockAverager(max(1, int(round(n.block_duration / n.sample_period))))
 
     def sample(self, sim) -> dict[str, np.ndarray]:
         last = sim.last
@@ -92,9 +92,11 @@ class ProfileSampler(Operation):
         con = contact_stress(grid, pos[c.i, 2], c.branch, -c.force, fixed=sim.system_fixed[c.j],
                              contact_offset=c.contact_point - pos[c.i])
         qs, qs_star = sim.transport_scalars(last["phi"], last["vx_p"])
+        phi, v = last["phi"], last["v"]
         return {
-            "phi": last["phi"],
-            "qs_density": last["phi"] * last["vx_p"],
+            "phi": phi,
+            "phi_v": phi[:, None] * v,                                   # for <v>^s and the mean-flow term
+            "phi_vv": phi[:, None, None] * v[:, :, None] * v[:, None, :],
             "vx_f": fluid.interpolate(centres),
             "drag_density": last["drag_density"],
             "reynolds_stress": np.interp(centres, z_faces, last["reynolds_stress_faces"]),

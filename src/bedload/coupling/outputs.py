@@ -19,6 +19,8 @@ PROFILE_ATTRS = {
     "viscous_stress": ("Pa", "viscous shear stress S_xz"),
     "sigma_kin": ("Pa", "kinetic granular stress -(1/V) sum m v'_i v'_j"),
     "sigma_con": ("Pa", "contact granular stress -(1/V) sum f_i b_j (line integral)"),
+    "sigma_kin_mean_flow": ("Pa", "kinetic stress of the time fluctuations of the slice-mean velocity "
+                            "-rho_p (<phi v_i v_j> - <phi v_i><phi v_j>/<phi>)"),
     "basal_traction": ("Pa", "force per unit area of the mobile grains on the fixed bottom"),
     "qs": ("m2/s", "volumetric transport rate per unit width Qs = int phi <v_x> dz"),
     "qs_star": ("1", "Einstein number Qs / (d sqrt((rho_p/rho_f - 1) g d))"),
@@ -27,7 +29,7 @@ PROFILE_ATTRS = {
 
 
 def _dims(name: str, value: np.ndarray) -> tuple[str, ...]:
-    if name in ("sigma_kin", "sigma_con"):
+    if name in ("sigma_kin", "sigma_con", "sigma_kin_mean_flow"):
         return ("z", "i", "j")
     if name == "basal_traction":
         return ("i",)
@@ -39,21 +41,37 @@ def global_attrs(sim, **extra) -> dict:
             "device": sim.device, **extra}
 
 
-def solid_velocity(mean: dict, stderr: dict) -> tuple[np.ndarray, np.ndarray]:
-    """<v_x>^s as the time mean of the flux phi v_x over the time mean of phi (NaN where no solid was ever
-    seen): averaging the slice velocity itself would count empty instants as v = 0 and bias dilute slices
-    low. The standard error neglects the (smaller) relative error of phi."""
+def derived_solid_profiles(mean: dict, stderr: dict, rho_p: float) -> tuple[dict, dict]:
+    """Profiles derived from the time means of phi, phi v and phi v v (fields ``phi_v``, ``phi_vv``):
+
+    - ``qs_density`` = <phi v_x> and ``vx_p`` = <phi v_x>/<phi> (NaN where no solid was ever seen):
+      averaging the slice velocity itself would count empty instants as v = 0 and bias dilute slices low;
+      the standard error of vx_p neglects the (smaller) relative error of phi;
+    - ``sigma_kin_mean_flow`` = -rho_p (<phi v_i v_j> - <phi v_i><phi v_j>/<phi>): the kinetic stress of the
+      time fluctuations of the slice-mean velocity. The paper's ``sigma_kin`` takes the fluctuations about
+      the instantaneous slice mean; the sum of the two is the kinetic stress about the time-mean velocity,
+      which is what the time-averaged momentum balance needs. It vanishes for large cells (the slice mean
+      no longer fluctuates) and matters in small ones. Its standard error is not estimated.
+    """
+    mean, stderr = dict(mean), dict(stderr)
     phi = np.asarray(mean["phi"])
+    phi_v, phi_vv = np.asarray(mean.pop("phi_v")), np.asarray(mean.pop("phi_vv"))
+    phi_v_se = np.asarray(stderr.pop("phi_v"))
+    stderr.pop("phi_vv")
     with np.errstate(invalid="ignore", divide="ignore"):
-        vx = np.where(phi > 0, np.asarray(mean["qs_density"]) / phi, np.nan)
-        err = np.where(phi > 0, np.asarray(stderr["qs_density"]) / phi, np.nan)
-    return vx, err
+        safe = np.where(phi > 0, phi, np.inf)
+        mean["qs_density"], stderr["qs_density"] = phi_v[:, 0], phi_v_se[:, 0]
+        mean["vx_p"] = np.where(phi > 0, phi_v[:, 0] / safe, np.nan)
+        stderr["vx_p"] = np.where(phi > 0, phi_v_se[:, 0] / safe, np.nan)
+        outer = phi_v[:, :, None] * phi_v[:, None, :] / safe[:, None, None]
+    mean["sigma_kin_mean_flow"] = -rho_p * (phi_vv - outer)
+    stderr["sigma_kin_mean_flow"] = np.full(phi_vv.shape, np.nan)
+    return mean, stderr
 
 
 def profiles_dataset(sim, mean: dict, stderr: dict, samples: int) -> xr.Dataset:
     """Time-averaged profiles on the slice centres; ``NAME_stderr`` from block averaging."""
-    mean, stderr = dict(mean), dict(stderr)
-    mean["vx_p"], stderr["vx_p"] = solid_velocity(mean, stderr)
+    mean, stderr = derived_solid_profiles(mean, stderr, sim.case.particles.density)
     data = {}
     for name, (units, long_name) in PROFILE_ATTRS.items():
         if name not in mean:

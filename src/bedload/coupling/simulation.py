@@ -26,7 +26,7 @@ import numpy as np
 from bedload.case import Case
 from bedload.coarse import SliceGrid
 from bedload.coupling.averaging import ProfileTransfer, particle_profiles
-from bedload.coupling.fluid_forces import fluid_force_kernels
+from bedload.coupling.fluid_forces import FLUID_FORCE_KERNELS
 from bedload.coupling.schedule import Operation
 from bedload.errors import InputError
 from bedload.fluid import FluidColumn
@@ -130,7 +130,7 @@ class CoupledSimulation:
     def _setup_fluid_forces(self):
         s = self.system
         self._real = wp.float64 if s.params.dtype == "float64" else wp.float32
-        self._kernels = fluid_force_kernels(self._real)
+        self._kernels = FLUID_FORCE_KERNELS[s.params.dtype]
         n = s.n
         self._drag_x = wp.zeros(n, dtype=self._real, device=self.device)
         self._drag_k = wp.zeros(n, dtype=self._real, device=self.device)
@@ -205,7 +205,7 @@ class CoupledSimulation:
         self._phi_nodes = phi
         self._upload_fluid()
         self.last = {"weights": weights, "positions": pos, "velocities": vel, "radii": radii,
-                     "phi": prof["phi"], "vx_p": prof["v"][:, 0], "drag_density": prof["drag_density"],
+                     "phi": prof["phi"], "v": prof["v"], "vx_p": prof["v"][:, 0], "drag_density": prof["drag_density"],
                      "reynolds_stress_faces": state.reynolds_stress, "viscous_stress_faces": state.viscous_stress,
                      "phi_nodes": phi}
 

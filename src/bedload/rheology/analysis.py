@@ -4,6 +4,8 @@ From the time-averaged slice profiles of ``RUN/profiles.nc`` (``bedload.coupling
 derives, on the same ``z`` coordinate (formulas, paper equation labels and conventions: docs/rheology.md):
 
 - the granular stresses ``tau_p = sigma_xz``, ``p_p = -sigma_zz`` of sigma = sigma_kin + sigma_con
+  (+ ``sigma_kin_mean_flow``, the kinetic stress of the time fluctuations of the slice-mean velocity, when
+  the run recorded it: together they are the kinetic stress about the time-mean velocity)
   (paper eq. stressTensor; sign conventions of :mod:`bedload.coarse.stress`), ``mu = tau_p / p_p``;
 - the shear rate ``d<v_x>^s/dz`` by a local least-squares line over a window of slices;
 - the dimensionless numbers I_dry, I_turb, I_visc, St, r of :mod:`bedload.laws.dimensionless`
@@ -230,6 +232,8 @@ def analyze_profiles(profiles: xr.Dataset, case: Case | None = None, *, phi_min:
     phi = profiles["phi"].values.astype(float)
     phi_se = _se_or_nan(profiles, "phi", shape)
     sigma = profiles["sigma_kin"].values + profiles["sigma_con"].values
+    if "sigma_kin_mean_flow" in profiles:  # time fluctuations of the slice-mean velocity (small cells)
+        sigma = sigma + profiles["sigma_kin_mean_flow"].values
     sk_se = profiles["sigma_kin_stderr"].values if "sigma_kin_stderr" in profiles else np.full(sigma.shape, np.nan)
     sc_se = profiles["sigma_con_stderr"].values if "sigma_con_stderr" in profiles else np.full(sigma.shape, np.nan)
     sigma_se = np.sqrt(sk_se**2 + sc_se**2)
