@@ -199,6 +199,45 @@ def fit(
         console.print(f"  {name:<16} {path}")
 
 
+@app.command()
+@user_errors
+def campaign(
+    campaign_file: Path = typer.Argument(..., help="Campaign file (TOML)."),
+    out: Path = typer.Option(..., "--out", help="Campaign directory (created; running again resumes it)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Address of a running Dask scheduler "
+                                            "(default: a local cluster, one worker per core)."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Local workers (default: one per core, "
+                                          "or per GPU with --device cuda)."),
+    device: Optional[str] = typer.Option(None, "--device", help="cpu or cuda (default: the campaign's)."),
+):
+    """Run a campaign of EL runs in parallel on Dask; DIR/summary.csv lists every run."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from bedload.campaign import campaign_command, load_campaign
+
+    runs = len(load_campaign(campaign_file).runs)         # refuse a bad campaign before the bar starts
+    with Progress(TextColumn("[bold]campaign"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("{task.fields[last]}"), TimeElapsedColumn(), console=err_console) as bar:
+        task = bar.add_task("campaign", total=None, last="")
+
+        def progress(done, total, row):
+            bar.update(task, completed=done, total=total, last=f"{row['name']}: {row['status']}")
+
+        summary = campaign_command(campaign_file, out, scheduler=scheduler, workers=workers, device=device,
+                                   progress=progress, echo=lambda line: bar.console.print(line, markup=False))
+    console.print(f"  summary    {summary.path}  ({summary.done}/{runs} done, {summary.failed} failed)")
+
+
+@app.command()
+@user_errors
+def report(campaign_dir: Path = typer.Argument(..., help="Campaign directory written by `bedload campaign`.")):
+    """Build DIR/report/index.html: profiles, rheology, fits, Qs*(theta) and EE-EL comparisons of a campaign."""
+    from bedload.campaign import report_command
+
+    path = report_command(campaign_dir, echo=lambda line: err_console.print(line, markup=False))
+    console.print(f"  report     {path}")
+
+
 def run() -> None:  # pragma: no cover - entry point for python -m bedload
     app(prog_name="bedload")
 
