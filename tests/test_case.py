@@ -84,3 +84,8 @@ def test_cli_validate_exit_codes(tmp_path):
     out = subprocess.run([sys.executable, "-m", "bedload", "validate", str(bad)], capture_output=True, text=True)
     assert out.returncode == 2
     assert out.stderr.strip().count("\n") == 0 and "particles.diameter" in out.stderr
+
+
+def test_embedded_demo_case_is_the_shipped_example():
+    embedded = ROOT / "src" / "bedload" / "data" / "demo.toml"
+    assert embedded.read_text() == (ROOT / "examples" / "cases" / "demo.toml").read_text()

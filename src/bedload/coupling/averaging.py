@@ -72,3 +72,28 @@ def particle_profiles(grid: SliceGrid, z, radii, velocities, drag_x=None, drag_c
         profiles["drag_density"] = force_density(weights, drag_x)
         profiles["beta"] = force_density(weights, drag_coefficient)
     return weights, profiles
+
+
+def load_above(grid: SliceGrid, z, forces) -> np.ndarray:
+    """Slice averages of the external force per unit area on the grains whose centres lie above each plane.
+
+    L(z) = (1/A) sum_{p: z_p > z} f_p, averaged over each slice (a grain inside slice k counts with the
+    fraction (z_p - z_k)/dz of the slice lying below its centre). This places each grain's load at its
+    centre, as the line-integral contact stress does, so in a steady state the particle-phase balance
+    sigma_xz(z) = L_x(z), -sigma_zz(z) = -L_z(z) holds slice by slice up to statistical noise, whereas the
+    paper's volume-weighted weight above differs from it by up to ~0.1 d of grains where phi changes within a
+    diameter (the bed surface, the layered bottom). Grains above the grid load every slice, grains below it
+    none. forces (N, 3) in N; returns (n, 3) in Pa.
+    """
+    position = (np.asarray(z, dtype=float) - grid.z0) / grid.dz
+    f = np.asarray(forces, dtype=float).reshape(-1, 3)
+    k = np.floor(position).astype(np.int64)
+    inside = (k >= 0) & (k < grid.n)
+    ki, fraction = k[inside], (position - k)[inside]
+    out = np.empty((grid.n, 3))
+    for c in range(3):
+        whole = np.bincount(ki, weights=f[inside, c], minlength=grid.n)
+        part = np.bincount(ki, weights=f[inside, c] * fraction, minlength=grid.n)
+        higher = np.concatenate((np.cumsum(whole[::-1])[::-1][1:], [0.0]))
+        out[:, c] = higher + part + f[k >= grid.n, c].sum()
+    return out / grid.area

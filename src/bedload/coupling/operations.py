@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from bedload.coarse import BlockAverager, contact_stress, kinetic_stress
+from bedload.coupling.averaging import load_above
 from bedload.coupling.schedule import Operation, Periodic, periods_in
 from bedload.errors import SimulationError
 
@@ -93,6 +94,12 @@ class ProfileSampler(Operation):
                              contact_offset=c.contact_point - pos[c.i])
         qs, qs_star = sim.transport_scalars(last["phi"], last["vx_p"])
         phi, v = last["phi"], last["v"]
+        mobile = ~sim.system_fixed
+        load = np.zeros((mobile.sum(), 3))                          # gravity + buoyancy + mean drag (N)
+        g = np.asarray(sim.case.gravity_vector)
+        m, volume = masses[mobile], np.pi * radii[mobile] ** 3 * 4.0 / 3.0
+        load[:, 0] = m * g[0] + last["drag_x"][mobile]
+        load[:, 2] = (m - sim.case.fluid.density * volume) * g[2]
         return {
             "phi": phi,
             "phi_v": phi[:, None] * v,                                   # for <v>^s and the mean-flow term
@@ -104,6 +111,7 @@ class ProfileSampler(Operation):
             "sigma_kin": sigma_kin,
             "sigma_con": con.sigma,
             "basal_traction": con.basal_traction,
+            "load_above": load_above(grid, pos[mobile, 2], load),
             "qs": np.array(qs),
             "qs_star": np.array(qs_star),
             "shields": np.array(sim.shields_number()),

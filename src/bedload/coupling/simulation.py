@@ -204,7 +204,7 @@ class CoupledSimulation:
         state = self.fluid.step(self.case.numerics.fluid_period, phi=phi, beta=beta, vp=v_eff)
         self._phi_nodes = phi
         self._upload_fluid()
-        self.last = {"weights": weights, "positions": pos, "velocities": vel, "radii": radii,
+        self.last = {"weights": weights, "positions": pos, "velocities": vel, "radii": radii, "drag_x": drag,
                      "phi": prof["phi"], "v": prof["v"], "vx_p": prof["v"][:, 0], "drag_density": prof["drag_density"],
                      "reynolds_stress_faces": state.reynolds_stress, "viscous_stress_faces": state.viscous_stress,
                      "phi_nodes": phi}

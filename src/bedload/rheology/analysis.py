@@ -167,6 +167,50 @@ def _se_or_nan(ds: xr.Dataset, name: str, shape) -> np.ndarray:
     return ds[key].values.astype(float) if key in ds else np.full(shape, np.nan)
 
 
+def phase_consistent_balance(profiles, z, dz, h, rho_f, slope, tau, p, stress_sum, rough_top, dense) -> dict:
+    """The momentum balances with each phase's own weighting (needs ``load_above`` in the profiles).
+
+    The line-integral contact stress carries a grain's load from its centre, while the paper's slope term
+    spreads its weight over its volume; where phi changes within a diameter (the bed surface, the layered
+    bottom) the two differ by up to ~10 % of the load, which is a property of the averaging, not an
+    imbalance. With the centre-weighted load above z, L (weight, buoyancy and mean drag of the grains whose
+    centres are above z), the particle phase obeys sigma_xz = L_x and -sigma_zz = -L_z slice by slice, and
+    the mixture obeys tau_p + R_xz + S_xz = L_x + int_z^h [rho_f (1 - phi) g sin(a) - n<f_x>] dz' (the fluid
+    term with the fluid's volume weighting). The particle residuals are NaN where ``dense`` is False (the
+    loads there are tiny and their relative residual meaningless).
+    """
+    if "load_above" not in profiles:
+        return {}
+    load = profiles["load_above"].values.astype(float)
+    drag = profiles["drag_density"].values.astype(float)
+    phi = profiles["phi"].values.astype(float)
+    fluid_load = upper_integral(z, rho_f * (1.0 - phi) * GRAVITY * math.sin(slope) - drag, dz, h)
+    mixture = load[:, 0] + fluid_load
+    valid = z >= rough_top
+
+    def relative(residual, reference):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(valid & (np.abs(reference) > 0), residual / np.abs(reference), np.nan)
+
+    def var(values, units, long_name):
+        return ("z", np.asarray(values, dtype=float), {"units": units, "long_name": long_name})
+
+    return {
+        "load_above_x": var(load[:, 0], "Pa", "streamwise load (weight + mean drag) per unit area of the grains "
+                            "whose centres lie above z"),
+        "load_above_z": var(load[:, 2], "Pa", "wall-normal load (buoyant weight) per unit area of the grains "
+                            "whose centres lie above z"),
+        "particle_shear_residual": var(np.where(dense, relative(tau - load[:, 0], load[:, 0]), np.nan), "1",
+                                       "(tau_p - load_above_x) / load_above_x (particle-phase x balance)"),
+        "particle_pressure_residual": var(np.where(dense, relative(p + load[:, 2], load[:, 2]), np.nan), "1",
+                                          "(p_p + load_above_z) / |load_above_z| (particle-phase z balance)"),
+        "mixture_consistent_term": var(mixture, "Pa", "load_above_x + int_z^h [rho_f (1-phi) g sin(a) - n<f_x>]"),
+        "mixture_consistent_residual": var(relative(stress_sum - mixture, mixture), "1",
+                                           "(tau_p + R_xz + S_xz - mixture_consistent_term) / "
+                                           "mixture_consistent_term"),
+    }
+
+
 def balance_summary(z, phi, residual, slope_term, d, free_surface, rough_top=None, dense_phi=DENSE_PHI):
     """Max |residual| / slope term in the bed (rough-bottom top <= z < z_s) and in the flow
     (z_s <= z <= h - d), z_s the highest slice with phi >= dense_phi; also max |residual| relative to the
@@ -323,6 +367,8 @@ def analyze_profiles(profiles: xr.Dataset, case: Case | None = None, *, phi_min:
         "momentum_relative_residual": var(rel, "1", "momentum_residual / momentum_slope_term",
                                           comment=f"NaN below the top of the fixed rough bottom (z < {rough_top:.6g} m)"),
     }
+    data.update(phase_consistent_balance(profiles, z, dz, h, rho_f, slope, tau, p, stress_sum, rough_top,
+                                         phi >= phi_min))
     for name in ("shields", "qs", "qs_star"):
         if name in profiles:
             data[name] = ((), float(profiles[name]), dict(profiles[name].attrs))
