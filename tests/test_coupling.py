@@ -214,3 +214,17 @@ def test_mean_flow_kinetic_stress_is_the_fluctuation_about_the_time_mean():
     direct = -2500.0 * (phi_t[..., None, None] * dv[..., :, None] * dv[..., None, :]).mean(0)
     assert out["sigma_kin_mean_flow"] == pytest.approx(direct, rel=1e-10, abs=1e-12)
     assert out["vx_p"] == pytest.approx(favre[:, 0], rel=1e-12)
+
+
+def test_load_above_counts_each_grain_above_its_centre():
+    from bedload.coupling.averaging import load_above
+
+    grid = SliceGrid.from_bounds(0.0, 1.0, 0.1, 2.0, 0.5)           # area 1 m^2
+    z = np.array([0.25, 0.55, 1.5, -0.2])                            # one above the grid, one below
+    f = np.array([[1.0, 0, -2], [3.0, 0, 0], [5.0, 0, 1], [7.0, 0, 0]])
+    load = load_above(grid, z, f)
+    # the slice average of the load on the planes: a grain inside a slice counts for the part below it
+    assert load[0] == pytest.approx(f[:3].sum(axis=0))
+    assert load[2] == pytest.approx([1.0 * 0.5 + 3.0 + 5.0, 0, -2 * 0.5 + 1])
+    assert load[5] == pytest.approx([3.0 * 0.5 + 5.0, 0, 1.0])
+    assert load[-1] == pytest.approx(f[2])                           # only the grain above the grid
