@@ -95,11 +95,7 @@ class ProfileSampler(Operation):
         qs, qs_star = sim.transport_scalars(last["phi"], last["vx_p"])
         phi, v = last["phi"], last["v"]
         mobile = ~sim.system_fixed
-        load = np.zeros((mobile.sum(), 3))                          # gravity + buoyancy + mean drag (N)
-        g = np.asarray(sim.case.gravity_vector)
-        m, volume = masses[mobile], np.pi * radii[mobile] ** 3 * 4.0 / 3.0
-        load[:, 0] = m * g[0] + last["drag_x"][mobile]
-        load[:, 2] = (m - sim.case.fluid.density * volume) * g[2]
+        load = sim.external_forces(pos[mobile], vel[mobile], masses[mobile])
         return {
             "phi": phi,
             "phi_v": phi[:, None] * v,                                   # for <v>^s and the mean-flow term

@@ -22,8 +22,8 @@ PROFILE_ATTRS = {
     "sigma_kin_mean_flow": ("Pa", "kinetic stress of the time fluctuations of the slice-mean velocity "
                             "-rho_p (<phi v_i v_j> - <phi v_i><phi v_j>/<phi>)"),
     "basal_traction": ("Pa", "force per unit area of the mobile grains on the fixed bottom"),
-    "load_above": ("Pa", "external force (weight, buoyancy, mean streamwise drag) per unit area on the mobile "
-                   "grains whose centres lie above z (centre-weighted, as the contact stress)"),
+    "load_above": ("Pa", "external force (weight, buoyancy, drag) per unit area on the mobile grains whose "
+                   "centres lie above z (centre-weighted, as the contact stress)"),
     "qs": ("m2/s", "volumetric transport rate per unit width Qs = int phi <v_x> dz"),
     "qs_star": ("1", "Einstein number Qs / (d sqrt((rho_p/rho_f - 1) g d))"),
     "shields": ("1", "Shields number max(R_xz) / ((rho_p - rho_f) g d)"),

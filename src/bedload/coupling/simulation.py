@@ -30,7 +30,7 @@ from bedload.coupling.fluid_forces import FLUID_FORCE_KERNELS
 from bedload.coupling.schedule import Operation
 from bedload.errors import InputError
 from bedload.fluid import FluidColumn
-from bedload.laws.drag import drag_speed_product
+from bedload.laws.drag import drag_force, drag_speed_product
 from bedload.laws.transport import einstein_number
 from bedload.warp_runtime import init_warp
 
@@ -199,7 +199,7 @@ class CoupledSimulation:
         phi = np.minimum(self.transfer.average(prof["phi"]), PHI_CAP)
         beta = self.transfer.density(prof["beta"])
         drag_nodes = self.transfer.density(prof["drag_density"])
-        u_old = self.fluid.u
+        u_old, phi_old = self.fluid.u, self._phi_nodes
         v_eff = np.where(beta > 0, u_old - drag_nodes / np.where(beta > 0, beta, 1.0), 0.0)
         state = self.fluid.step(self.case.numerics.fluid_period, phi=phi, beta=beta, vp=v_eff)
         self._phi_nodes = phi
@@ -207,7 +207,23 @@ class CoupledSimulation:
         self.last = {"weights": weights, "positions": pos, "velocities": vel, "radii": radii, "drag_x": drag,
                      "phi": prof["phi"], "v": prof["v"], "vx_p": prof["v"][:, 0], "drag_density": prof["drag_density"],
                      "reynolds_stress_faces": state.reynolds_stress, "viscous_stress_faces": state.viscous_stress,
-                     "phi_nodes": phi}
+                     "phi_nodes": phi, "fluid_felt": (u_old, phi_old)}
+
+    def external_forces(self, positions, velocities, masses) -> np.ndarray:
+        """Gravity + buoyancy + drag (N, shape (M, 3)) that the grains felt at the last DEM step (the fluid
+        profile before the latest fluid update): the same laws and interpolation as the force kernel
+        (:mod:`bedload.coupling.fluid_forces`), on the host, for the particle momentum balance."""
+        f = self.case.fluid
+        z = positions[:, 2]
+        u_felt, phi_felt = self.last["fluid_felt"]
+        u = self.fluid.interpolate(z, u_felt)
+        phi = self.fluid.interpolate(z, phi_felt)
+        slip = np.column_stack((u, np.zeros_like(u), np.zeros_like(u))) - velocities
+        forces = drag_force(slip, self.case.d, f.density, f.viscosity, phi, self.case.drag_law)
+        g = np.asarray(self.case.gravity_vector)
+        forces += masses[:, None] * g[None, :]
+        forces[:, 2] -= f.density * np.pi * self.case.d**3 / 6.0 * g[2]
+        return forces
 
     def shields_number(self) -> float:
         r = self.last["reynolds_stress_faces"]
