@@ -4,7 +4,8 @@ The bed is built cheaply and the same way for every N: one periodic tile of 1000
 is rain-deposited once with :func:`bedload.dem.build_bed`, then copied side by side (the tile is periodic,
 so the copies join seamlessly) until at least N grains are reached; the slope is then raised to 0.42 rad (24 degrees)
 (above the friction angle, so the bed flows and shears) and the bed runs a short warm-up (which also
-compiles the kernels and captures the graphs) before the timed steps. Only those are timed.
+compiles the kernels and captures the graphs) before the timed steps (the same number for every N, so
+that every bed is timed in the same state of its flow). Only those are timed.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ DEFAULT_NS = [1000, 10000, 100000]
 TILE_GRAINS = 1000
 TILE_CELLS = 10.0  # tile side in diameters
 BENCH_SLOPE = 0.42  # rad (24 deg: a 10 d layer flows steadily)
-WARMUP_STEPS = 200
+WARMUP_STEPS = 300
+DEFAULT_STEPS = {"cpu": 1000, "cuda": 2000}  # the same for every N, so each bed is timed in the same state
 
 
 def bench_params(cell_x: float, cell_y: float, dtype: str = "float64") -> DemParams:
@@ -86,11 +88,6 @@ def _git_commit() -> str:
         return "unknown"
 
 
-def _default_steps(n: int, device: str) -> int:
-    budget = 2e10 if device.startswith("cuda") else 3e7  # particle-steps per measurement
-    return int(min(20000, max(100, budget / n)))
-
-
 def run_benchmark(
     ns: list[int],
     device: str = "cpu",
@@ -107,10 +104,9 @@ def run_benchmark(
     commit, records = _git_commit(), []
     for n in ns:
         system = sheared_bed(int(n), device, tile)
-        n_steps = steps or _default_steps(system.n, device)
+        n_steps = steps or DEFAULT_STEPS["cuda" if system.device.is_cuda else "cpu"]
         say(f"N={system.n}: warm-up ({WARMUP_STEPS} steps, compiling and capturing)")
-        system.run(WARMUP_STEPS)
-        system.run(n_steps)  # captures the graph for this length
+        system.run(WARMUP_STEPS)  # compiles, captures the graphs, lets the bed start shearing
         wp.synchronize_device(system.device)
         rebuilds0 = system.rebuilds
         say(f"N={system.n}: timing {n_steps} steps")

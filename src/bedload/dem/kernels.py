@@ -1,8 +1,8 @@
 """Warp kernels of one DEM step, thin wrappers around the laws in :mod:`bedload.dem.laws`.
 
-One step is four launches: ``link_cells`` and ``build_neighbors`` (both return at once unless the rebuild
-flag is set), ``contact_forces`` and ``integrate`` (which raises the rebuild flag when a grain has moved
-more than half the skin since the last build). Force hooks run between the last two.
+One step is ``link_cells`` and ``build_neighbors`` (launched under a conditional on the rebuild flag, and
+returning at once if it is down), ``contact_forces`` and ``integrate`` (which raises the rebuild flag when
+a grain has moved more than half the skin since the last build). Force hooks run between the last two.
 
 Neighbour rows hold, for each mobile grain i, the grains j within ``r_i + r_j + skin`` that are either
 mobile with ``j > i`` or fixed, sorted by index, with the tangential spring of each pair: every pair is

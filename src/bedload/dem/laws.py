@@ -98,12 +98,14 @@ def contact_laws(real) -> SimpleNamespace:
         overlap = (r_i + r_j) - dist
         arm_i = r_i - real(0.5) * overlap
         arm_j = r_j - real(0.5) * overlap
-        rel = (v_i - v_j) + (wp.cross(w_i, n * arm_i) + wp.cross(w_j, n * arm_j))
+        # surface velocity of i minus that of j at the contact point: v_i + w_i x (arm_i n) - v_j - w_j x (-arm_j n)
+        rel = (v_i - v_j) + wp.cross(w_i * arm_i + w_j * arm_j, n)
         approach = wp.dot(rel, n)
         c_n = normal_damping(real(1.0) / (inv_m_i + inv_m_j), k_n, zeta)
         f_n = normal_force(overlap, approach, k_n, c_n)
         f_t, s = tangential_force(spring, n, rel - n * approach, dt, k_t, mu * f_n)
-        return f_t - n * f_n, wp.cross(n * arm_i, f_t), wp.cross(n * arm_j, f_t), s
+        lever = wp.cross(n, f_t)  # the torques about both centres: arm * (n x f_t)
+        return f_t - n * f_n, lever * arm_i, lever * arm_j, s
 
     return SimpleNamespace(
         vec3=vec3,

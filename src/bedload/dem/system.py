@@ -220,7 +220,9 @@ class ParticleSystem:
 
     def run(self, n_steps: int, graph: bool = True) -> None:
         """Advance ``n_steps`` steps. With ``graph=True`` the steps are replayed from captured graphs
-        (CUDA graphs on a GPU, Warp's recorded command streams on the CPU) of up to GRAPH_STEPS steps."""
+        (CUDA graphs on a GPU, Warp's recorded command streams on the CPU) of up to GRAPH_STEPS steps; the
+        neighbour rebuild is a conditional node of the graph, run only when the device flag is raised.
+        ``graph=False`` launches eagerly (and reads the flag on the host each step)."""
         if n_steps < 0:
             raise InputError(f"n_steps must be >= 0, got {n_steps}")
         if n_steps == 0:
@@ -249,12 +251,17 @@ class ParticleSystem:
         return self._graphs[key]
 
     def _launch_step(self) -> None:
-        for kernel, dim, inputs in self._before_hooks:
-            wp.launch(kernel, dim=dim, inputs=inputs, device=self.device)
+        wp.capture_if(self.rebuild_flag, on_true=self._launch_rebuild)
+        kernel, dim, inputs = self._forces
+        wp.launch(kernel, dim=dim, inputs=inputs, device=self.device)
         for hook in self._hooks:
             hook(self)
         kernel, dim, inputs = self._integrate
         wp.launch(kernel, dim=dim, inputs=inputs, device=self.device)
+
+    def _launch_rebuild(self) -> None:
+        for kernel, dim, inputs in self._rebuild:
+            wp.launch(kernel, dim=dim, inputs=inputs, device=self.device)
 
     # ------------------------------------------------------------------ cell grid
     def _update_grid(self) -> None:
@@ -289,7 +296,7 @@ class ParticleSystem:
         n = self.n
         law = (r(p.stiffness_n), r(p.damping_factor), r(p.stiffness_t), r(p.friction), dt)
         self._law_inputs = [lx, ly, *law]
-        self._before_hooks = [
+        self._rebuild = [
             (k.link_cells, n, [self.positions, self.rebuild_flag, inv_w, z0, dims, self._heads, self._next_in_cell]),
             (
                 k.build_neighbors,
@@ -300,16 +307,16 @@ class ParticleSystem:
                     self._neighbors_tmp, self.springs, self.reference, self.status[1:],
                 ],
             ),
-            (
-                k.contact_forces,
-                n,
-                [
-                    self.positions, self.velocities, self.angular_velocities, self.radii, self.inv_mass,
-                    self.fixed, self.neighbor_count, self.neighbors, self.springs, *self._law_inputs,
-                    self.force, self.torque, self._heads, self.rebuild_flag, self.rebuild_counter,
-                ],
-            ),
         ]
+        self._forces = (
+            k.contact_forces,
+            n,
+            [
+                self.positions, self.velocities, self.angular_velocities, self.radii, self.inv_mass,
+                self.fixed, self.neighbor_count, self.neighbors, self.springs, *self._law_inputs,
+                self.force, self.torque, self._heads, self.rebuild_flag, self.rebuild_counter,
+            ],
+        )
         self._integrate = (
             k.integrate,
             n,

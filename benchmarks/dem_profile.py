@@ -1,0 +1,63 @@
+"""Where the time of a DEM step goes, per kernel, on the benchmark's sheared bed (CPU by default).
+
+Usage: python benchmarks/dem_profile.py [N ...] [--device cuda]. Prints ns per particle for each kernel
+launched alone (forces, integrate, one neighbour rebuild), the whole graph-replayed step and the rebuild
+frequency of the flow.
+"""
+
+import argparse
+import time
+
+from bedload.dem import bench
+from bedload.warp_runtime import init_warp
+
+wp = init_warp()
+
+
+def per_particle(system, launches, reps: int) -> float:
+    """Mean ns per particle of ``launches`` (kernel, dim, inputs), forces cleared after each repetition."""
+    total = 0.0
+    for _ in range(reps):
+        wp.synchronize_device(system.device)
+        start = time.perf_counter()
+        for kernel, dim, inputs in launches:
+            wp.launch(kernel, dim=dim, inputs=inputs, device=system.device)
+        wp.synchronize_device(system.device)
+        total += time.perf_counter() - start
+        system.force.zero_()
+        system.torque.zero_()
+    return 1e9 * total / (reps * system.n)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("ns", nargs="*", type=int, default=[10000, 100000])
+    parser.add_argument("--device", default="cpu")
+    args = parser.parse_args()
+    tile = bench._tile_state("float64")
+    for n in args.ns:
+        system = bench.sheared_bed(n, args.device, tile)
+        system.run(bench.WARMUP_STEPS)
+        reps = max(5, int(2e6 / system.n))
+        forces = per_particle(system, [system._forces], reps)
+        system.rebuild_flag.fill_(1)  # the force kernel empties the cells again, as in a step
+        rebuild = per_particle(system, [*system._rebuild, system._forces], 1) - forces
+        rebuilds0, steps = system.rebuilds, 1000
+        wp.synchronize_device(system.device)
+        start = time.perf_counter()
+        system.run(steps)
+        wp.synchronize_device(system.device)
+        step = 1e9 * (time.perf_counter() - start) / (steps * system.n)
+        frequency = (system.rebuilds - rebuilds0) / steps
+        integrate_alone = per_particle(system, [system._integrate], 20)  # moves the bed off balance: last
+        print(
+            f"N={system.n}: step {step:.1f} ns/particle = forces {forces:.1f} + integrate {integrate_alone:.1f} "
+            f"+ rebuild {rebuild:.1f} x {frequency:.4f}/step + graph/launch overhead; "
+            f"neighbours/particle {system.neighbor_count.numpy().sum() / system.n:.2f}, "
+            f"contacts/particle {len(system.contacts().i) / system.n:.2f}",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()
