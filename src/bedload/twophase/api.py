@@ -10,8 +10,6 @@
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from importlib import resources
 from pathlib import Path
 from typing import Callable, Sequence
@@ -21,6 +19,7 @@ import xarray as xr
 
 import bedload
 from bedload.errors import ConvergenceError, InputError
+from bedload.io.atomic import save_figure, write_netcdf, write_text
 from bedload.laws.transport import meyer_peter_muller, wong_parker
 from bedload.twophase.model import TwoPhaseSolution, default_cells, domain_height, solve
 
@@ -210,28 +209,9 @@ def parse_shields_range(text: str) -> np.ndarray:
 
 
 # --- files ----------------------------------------------------------------------------------------------
-def _atomic(path: Path, write: Callable[[str], None]) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
-def _write_netcdf(ds: xr.Dataset, path: Path) -> Path:
-    return _atomic(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
-
-
 def write_profiles(solution: TwoPhaseSolution, case, out_dir) -> Path:
     """DIR/profiles.nc (atomic)."""
-    return _write_netcdf(solution_dataset(solution, case), Path(out_dir) / "profiles.nc")
+    return write_netcdf(solution_dataset(solution, case), Path(out_dir) / "profiles.nc")
 
 
 def reference_data():
@@ -268,8 +248,7 @@ def plot_sweep(ds: xr.Dataset, path) -> Path:
     ax.legend(fontsize=8)
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    path = Path(path)
-    _atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
+    path = save_figure(fig, path, dpi=120)
     plt.close(fig)
     return path
 
@@ -277,16 +256,13 @@ def plot_sweep(ds: xr.Dataset, path) -> Path:
 def write_sweep(ds: xr.Dataset, out_dir) -> dict[str, Path]:
     """DIR/sweep.nc, DIR/sweep.csv (scalars per point) and DIR/qs_vs_shields.png, each written atomically."""
     out = Path(out_dir)
-    paths = {"netcdf": _write_netcdf(ds, out / "sweep.nc")}
+    paths = {"netcdf": write_netcdf(ds, out / "sweep.nc")}
     columns = ["shields_target", "shields", "qs_star", "qs", "water_depth", "water_depth_d", "bed_surface",
                "qs_star_mpm", "qs_star_wong_parker", "residual", "mixture_residual"]
 
-    def write_csv(tmp):
-        with open(tmp, "w") as fh:
-            fh.write(",".join(columns) + "\n")
-            for i in range(ds.sizes["case"]):
-                fh.write(",".join(f"{float(ds[c].values[i]):.8g}" for c in columns) + "\n")
-    paths["csv"] = _atomic(out / "sweep.csv", write_csv)
+    lines = [",".join(columns)] + [",".join(f"{float(ds[c].values[i]):.8g}" for c in columns)
+                                   for i in range(ds.sizes["case"])]
+    paths["csv"] = write_text(out / "sweep.csv", "\n".join(lines) + "\n")
     paths["plot"] = plot_sweep(ds, out / "qs_vs_shields.png")
     return paths
 
@@ -308,8 +284,7 @@ def run_command(case_path, out_dir, shields: str | None = None,
         paths = {"profiles": write_profiles(sol, case, out)}
     else:
         paths = write_sweep(sweep(case, targets, progress=progress), out)
-    text = case.to_toml()
-    paths["case"] = _atomic(out / "case.toml", lambda tmp: Path(tmp).write_text(text))
+    paths["case"] = write_text(out / "case.toml", case.to_toml())
     return paths
 
 
