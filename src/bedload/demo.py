@@ -19,16 +19,18 @@ def demo_case():
     return case_from_dict(tomllib.loads(text), source="demo.toml")
 
 
-def run_demo(out: Path, console: Console, el_averaging: float = 2.0) -> dict[str, Path]:
+def run_demo(out: Path, console: Console, el_averaging: float | None = None) -> dict[str, Path]:
     """Run every stage on the demo case; returns the written files by name.
 
     1. the clear-water column of the case; 2. a short coupled DEM-fluid (EL) run with its time-averaged
     profiles; 3. the rheology analysis of that run; 4. an Euler-Euler Qs*(theta) sweep against the
     transport laws and the Meyer-Peter & Mueller data.
     """
+    import numpy as np
     import xarray as xr
 
     from bedload.coupling.run import run_case
+    from bedload.rheology.commands import analyze_command
     from bedload.fluid.clear_water import clear_water_profile
     from bedload.plots.profiles import plot_clear_water, plot_run_profiles
     from bedload.twophase import sweep, write_sweep
@@ -45,13 +47,14 @@ def run_demo(out: Path, console: Console, el_averaging: float = 2.0) -> dict[str
     written["clear_water_plot"] = plot_clear_water(ds, out / "clear_water.png", case.d)
     console.print(f"    Shields number of the clear-water flow: {float(ds['shields']):.3f}")
 
+    averaging = el_averaging or case.numerics.averaging_duration
     console.print(f"[bold]2/4[/bold] coupled DEM-fluid run ({case.derived().mobile_particles} grains, "
-                  f"{el_averaging:g} s of averaging)")
+                  f"{averaging:g} s of averaging)")
     run_dir = out / "el_run"
     resume = (run_dir / "checkpoint.npz").exists() and not (run_dir / "profiles.nc").exists()
     if not (run_dir / "profiles.nc").exists():
         run_case(None if resume else case_file, run_dir, resume=resume, averaging_duration=el_averaging,
-                 echo=lambda line: console.print("    " + line, markup=False, highlight=False))
+                 echo=lambda line: console.print("    " + line, markup=False, highlight=False, soft_wrap=True))
     profiles = xr.load_dataset(run_dir / "profiles.nc")
     written["el_profiles"] = run_dir / "profiles.nc"
     written["el_plot"] = plot_run_profiles(profiles, out / "el_profiles.png", case.d,
@@ -59,13 +62,11 @@ def run_demo(out: Path, console: Console, el_averaging: float = 2.0) -> dict[str
                                                  f"Qs* = {float(profiles.qs_star):.3g}")
 
     console.print("[bold]3/4[/bold] rheology analysis of the EL run")
-    try:
-        from bedload.rheology import analyze_command
-
-        for name, path in analyze_command(run_dir).items():
-            written[f"analysis_{name}"] = path
-    except ImportError:
-        console.print("    (rheology analysis not available in this version)")
+    for name, path in analyze_command(run_dir).items():
+        written[f"analysis_{name}"] = path
+    analysis = xr.load_dataset(run_dir / "analysis.nc")
+    residual = np.abs(analysis["momentum_relative_residual"].values)
+    console.print(f"    mixture momentum balance: max |residual| / slope term = {np.nanmax(residual[:-1]):.1%}")
 
     console.print("[bold]4/4[/bold] Euler-Euler Qs*(theta) sweep")
     targets = [0.03, 0.04, 0.05, 0.07, 0.1, 0.15, 0.2, 0.3, 0.45, 0.6]
