@@ -56,7 +56,9 @@ class Particles(_Section):
 
     diameter: Length = Field(0.006, gt=0, le=1.0, description="particle diameter d (m)")
     density: Density = Field(2500.0, gt=0, le=25000.0, description="particle density rho_p (kg/m3)")
-    restitution: float = Field(0.5, gt=0, le=1.0, description="normal restitution coefficient e_n (-)")
+    restitution: float = Field(0.5, gt=round(math.exp(-2.0), 4), le=1.0,
+                               description="normal restitution coefficient e_n (-); a non-tensile linear "
+                               "dashpot cannot give less than exp(-2)")
     friction: float = Field(0.4, ge=0, le=10.0, description="Coulomb contact friction mu_p (-)")
     stiffness: Stiffness | None = Field(None, gt=0, description="normal contact stiffness k_n (N/m); "
                                         "default from the rigid-grain rule")
