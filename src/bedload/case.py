@@ -288,16 +288,20 @@ def case_from_dict(data: dict[str, Any], source: str = "case") -> Case:
         raise InputError(format_validation_error(error, source)) from None
 
 
-def load_case(path: str | Path) -> Case:
-    """Read and validate a TOML case file."""
+def read_toml(path: str | Path, kind: str = "case") -> dict[str, Any]:
+    """The table of a TOML file; :class:`InputError` (one line) when it is missing or not valid TOML."""
     path = Path(path)
     if not path.is_file():
-        raise InputError(f"case file '{path}' does not exist")
+        raise InputError(f"{kind} file '{path}' does not exist")
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as error:
-        raise InputError(f"{path}: not valid TOML: {error}") from None
-    return case_from_dict(data, source=str(path))
+        raise InputError(f"{path}: not valid TOML: {str(error).splitlines()[0]}") from None
+
+
+def load_case(path: str | Path) -> Case:
+    """Read and validate a TOML case file."""
+    return case_from_dict(read_toml(path, "case"), source=str(path))
 
 
 @dataclass(frozen=True)

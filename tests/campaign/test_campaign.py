@@ -262,5 +262,5 @@ def test_cost_model_estimates_the_realistic_campaign(smoke_dir):
     realistic = load_campaign(ROOT / "examples" / "campaigns" / "paper_realistic.toml")
     estimate = estimate_campaign_cost(realistic, model, workers=2)
     assert len(estimate["runs"]) == 30
-    assert estimate["wall_s"] >= estimate["core_seconds"] / 2
+    assert estimate["wall_s"] >= estimate["core_seconds"] / 2 * (1 - 1e-12)  # two workers at best halve it
     assert all(r["particles"] > 12000 for r in estimate["runs"])

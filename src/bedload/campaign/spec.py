@@ -34,14 +34,13 @@ import itertools
 import math
 import re
 import string
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from bedload.case import Case, case_from_dict, load_case
+from bedload.case import Case, case_from_dict, load_case, read_toml
 from bedload.errors import InputError
 from bedload.units import parse_quantity
 
@@ -333,13 +332,7 @@ def parse_campaign(data: dict[str, Any], source: str = "campaign", root: Path | 
 def load_campaign(path: str | Path) -> Campaign:
     """Read and validate a campaign file; raises :class:`InputError` with a one-line message."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"campaign file '{path}' does not exist")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as error:
-        raise InputError(f"{path}: not valid TOML: {str(error).splitlines()[0]}") from None
-    campaign = parse_campaign(data, source=str(path), root=path.parent)
+    campaign = parse_campaign(read_toml(path, "campaign"), source=str(path), root=path.parent)
     campaign.source = path
     return campaign
 
