@@ -145,6 +145,9 @@ def twophase(
     out: Path = typer.Option(..., "--out", help="Output directory."),
     shields: Optional[str] = typer.Option(None, "--shields", help="Sweep of target Shields numbers START:STOP:N "
                                           "(the water depth is found for each)."),
+    suspension: bool = typer.Option(False, "--suspension/--no-suspension",
+                                    help="Turbulent suspension through the drift velocity (experimental: "
+                                    "converges only near the threshold, see docs/twophase.md)."),
 ):
     """The Euler-Euler mu(I) two-phase model: one steady solution, or a Qs*(theta) sweep."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -163,7 +166,7 @@ def twophase(
             bar.update(task, completed=i, total=n,
                        last=f"theta = {solution.shields:.3f}  Qs* = {solution.qs_star:.3g}")
 
-        written = run_command(case_file, out, shields=shields, progress=progress)
+        written = run_command(case_file, out, shields=shields, progress=progress, suspension=suspension)
     for name, path in written.items():
         console.print(f"  {name:<10} {path}")
 

@@ -268,8 +268,9 @@ def write_sweep(ds: xr.Dataset, out_dir) -> dict[str, Path]:
 
 
 def run_command(case_path, out_dir, shields: str | None = None,
-                progress: Callable[[int, int, TwoPhaseSolution], None] | None = None) -> dict[str, Path]:
-    """The body of ``bedload twophase CASE.toml --out DIR [--shields START:STOP:N]``.
+                progress: Callable[[int, int, TwoPhaseSolution], None] | None = None,
+                suspension: bool = False) -> dict[str, Path]:
+    """The body of ``bedload twophase CASE.toml --out DIR [--shields START:STOP:N] [--suspension]``.
 
     Loads and validates the case (InputError on bad input, before anything is written), then either one
     solve at the case's water depth (DIR/profiles.nc, DIR/case.toml) or a sweep (DIR/sweep.nc, sweep.csv,
@@ -280,10 +281,10 @@ def run_command(case_path, out_dir, shields: str | None = None,
     targets = parse_shields_range(shields) if shields else None
     out = Path(out_dir)
     if targets is None:
-        sol = solve(case)
+        sol = solve(case, suspension=suspension)
         paths = {"profiles": write_profiles(sol, case, out)}
     else:
-        paths = write_sweep(sweep(case, targets, progress=progress), out)
+        paths = write_sweep(sweep(case, targets, progress=progress, suspension=suspension), out)
     paths["case"] = write_text(out / "case.toml", case.to_toml())
     return paths
 
