@@ -228,3 +228,17 @@ def test_load_above_counts_each_grain_above_its_centre():
     assert load[2] == pytest.approx([1.0 * 0.5 + 3.0 + 5.0, 0, -2 * 0.5 + 1])
     assert load[5] == pytest.approx([3.0 * 0.5 + 5.0, 0, 1.0])
     assert load[-1] == pytest.approx(f[2])                           # only the grain above the grid
+
+
+def test_profile_samples_are_stratified_over_the_fluid_period():
+    """The sampler visits every phase of the coupling cycle (the granular state has a component at the
+    coupling frequency, so one fixed phase would bias the time means)."""
+    from bedload.coupling.operations import ProfileSampler
+
+    sampler = ProfileSampler.__new__(ProfileSampler)
+    n = 481
+    offsets = np.array([sampler.offset(k, n) for k in range(1, 201)])
+    assert offsets.min() >= 0 and offsets.max() < n
+    gaps = np.diff(np.sort(np.concatenate(([0], offsets, [n]))))
+    assert gaps.max() < n / 50                      # 200 samples leave no phase unvisited
+    assert sampler.offset(17, n) == ProfileSampler.offset(sampler, 17, n)   # a pure function of the period

@@ -72,7 +72,19 @@ class SteadyState(Operation):
 
 class ProfileSampler(Operation):
     """Samples the depth profiles every sample period during the averaging and time-averages them
-    (block averaging for the standard errors); ends the run when the averaging duration is complete."""
+    (block averaging for the standard errors); ends the run when the averaging duration is complete.
+
+    The grains are sampled *inside* the fluid period, at a step offset that moves through the period from one
+    sample to the next (the golden-ratio sequence frac(k * 0.618...) of the period). The fluid profile only
+    changes at the coupling instants, so the granular state has a component at the coupling frequency:
+    sampling always at the same phase (e.g. just before each fluid update) biased the streamwise particle
+    balance of the saltation layer by 5-30 % (of either sign, depending on the phase); stratified phases
+    average it out. The offset is a pure function of the period number, so a resumed run samples the same
+    instants.
+    """
+
+    intra_period = True
+    GOLDEN = 0.6180339887498949
 
     def __init__(self, sim):
         n = sim.case.numerics
@@ -80,22 +92,28 @@ class ProfileSampler(Operation):
         self.trigger = Periodic(every)
         self.averager = BlockAverager(max(1, int(round(n.block_duration / n.sample_period))))
 
-    def sample(self, sim) -> dict[str, np.ndarray]:
+    def offset(self, period: int, steps_per_period: int) -> int:
+        """DEM steps into fluid period ``period`` (1-based: the period being run) at which it samples."""
+        return int((period * self.GOLDEN) % 1.0 * steps_per_period)
+
+    def sample(self, sim, snap) -> dict[str, np.ndarray]:
+        """Profiles of the particle snapshot ``snap`` (:meth:`CoupledSimulation.particle_snapshot`) and of
+        the fluid state of the last coupling."""
         last = sim.last
         grid = sim.grid
         centres = grid.centres
         fluid = sim.fluid
         z_faces = fluid.z_faces
-        pos, vel, radii = last["positions"], last["velocities"], last["radii"]
+        pos, vel, radii = snap["positions"], snap["velocities"], snap["radii"]
         masses = sim.system_masses
-        sigma_kin = kinetic_stress(grid, pos[:, 2], radii, masses, vel)
+        sigma_kin = kinetic_stress(grid, pos[:, 2], radii, masses, vel, weights=snap["weights"])
         c = sim.system.contacts()  # i mobile; force on i by j; branch from i to j
         con = contact_stress(grid, pos[c.i, 2], c.branch, -c.force, fixed=sim.system_fixed[c.j],
                              contact_offset=c.contact_point - pos[c.i])
-        qs, qs_star = sim.transport_scalars(last["phi"], last["vx_p"])
-        phi, v = last["phi"], last["v"]
+        phi, v = snap["phi"], snap["v"]
+        qs, qs_star = sim.transport_scalars(phi, v[:, 0])
         mobile = ~sim.system_fixed
-        load = sim.external_forces(pos[mobile], vel[mobile], masses[mobile])
+        load = sim.external_forces(pos[mobile], vel[mobile], masses[mobile], snap["fluid_felt"])
         return {
             "phi": phi,
             "phi_v": phi[:, None] * v,                                   # for <v>^s and the mean-flow term
@@ -113,11 +131,13 @@ class ProfileSampler(Operation):
             "shields": np.array(sim.shields_number()),
         }
 
+    def sample_now(self, sim) -> None:
+        """Called by the simulation inside the period at :meth:`offset`."""
+        if sim.phase == "averaging" and sim.period >= sim.averaging_start:
+            self.averager.add(self.sample(sim, sim.particle_snapshot()))
+
     def act(self, sim):
-        if sim.phase != "averaging" or sim.period <= sim.averaging_start:
-            return
-        self.averager.add(self.sample(sim))
-        if sim.period >= sim.averaging_start + sim.averaging_periods:
+        if sim.phase == "averaging" and sim.period >= sim.averaging_start + sim.averaging_periods:
             sim.phase = "done"
 
 

@@ -199,23 +199,31 @@ class CoupledSimulation:
         phi = np.minimum(self.transfer.average(prof["phi"]), PHI_CAP)
         beta = self.transfer.density(prof["beta"])
         drag_nodes = self.transfer.density(prof["drag_density"])
-        u_old, phi_old = self.fluid.u, self._phi_nodes
+        u_old = self.fluid.u
         v_eff = np.where(beta > 0, u_old - drag_nodes / np.where(beta > 0, beta, 1.0), 0.0)
         state = self.fluid.step(self.case.numerics.fluid_period, phi=phi, beta=beta, vp=v_eff)
         self._phi_nodes = phi
         self._upload_fluid()
-        self.last = {"weights": weights, "positions": pos, "velocities": vel, "radii": radii, "drag_x": drag,
-                     "phi": prof["phi"], "v": prof["v"], "vx_p": prof["v"][:, 0], "drag_density": prof["drag_density"],
+        self.last = {"weights": weights, "positions": pos, "velocities": vel, "radii": radii,
+                     "phi": prof["phi"], "vx_p": prof["v"][:, 0], "drag_density": prof["drag_density"],
                      "reynolds_stress_faces": state.reynolds_stress, "viscous_stress_faces": state.viscous_stress,
-                     "phi_nodes": phi, "fluid_felt": (u_old, phi_old)}
+                     "phi_nodes": phi}
 
-    def external_forces(self, positions, velocities, masses) -> np.ndarray:
-        """Gravity + buoyancy + drag (N, shape (M, 3)) that the grains felt at the last DEM step (the fluid
-        profile before the latest fluid update): the same laws and interpolation as the force kernel
-        (:mod:`bedload.coupling.fluid_forces`), on the host, for the particle momentum balance."""
+    def particle_snapshot(self) -> dict:
+        """The grains now: positions, velocities, radii, their exact sliced volumes, phi and <v>^s on the
+        slices, and the fluid profile (u, phi at the nodes) they are feeling."""
+        pos, vel, radii = self._particle_arrays()
+        weights, prof = particle_profiles(self.grid, pos[:, 2], radii, vel)
+        return {"weights": weights, "positions": pos, "velocities": vel, "radii": radii, "phi": prof["phi"],
+                "v": prof["v"], "fluid_felt": (self.fluid.u.copy(), self._phi_nodes.copy())}
+
+    def external_forces(self, positions, velocities, masses, fluid_felt) -> np.ndarray:
+        """Gravity + buoyancy + drag (N, shape (M, 3)) on grains in the fluid profile ``fluid_felt`` (u and phi
+        at the nodes): the same laws and interpolation as the force kernel (:mod:`bedload.coupling.fluid_forces`),
+        on the host, for the particle momentum balance."""
         f = self.case.fluid
         z = positions[:, 2]
-        u_felt, phi_felt = self.last["fluid_felt"]
+        u_felt, phi_felt = fluid_felt
         u = self.fluid.interpolate(z, u_felt)
         phi = self.fluid.interpolate(z, phi_felt)
         slip = np.column_stack((u, np.zeros_like(u), np.zeros_like(u))) - velocities
@@ -231,6 +239,18 @@ class CoupledSimulation:
         return float(np.max(r) / ((p.density - f.density) * 9.81 * p.diameter))
 
     # --- running -----------------------------------------------------------------------------------------
+    def _run_period(self) -> None:
+        """The DEM steps of one fluid period, stopping where intra-period operations sample the grains."""
+        upcoming = self.period + 1
+        stops = sorted(((op.offset(upcoming, self.steps_per_period), i) for i, op in enumerate(self.operations)
+                        if getattr(op, "intra_period", False) and op.trigger(upcoming)))
+        done = 0
+        for offset, index in stops:
+            self.system.run(offset - done)
+            done = offset
+            self.operations[index].sample_now(self)
+        self.system.run(self.steps_per_period - done)
+
     def add(self, operation: Operation) -> Operation:
         self.operations.append(operation)
         return operation
@@ -249,7 +269,7 @@ class CoupledSimulation:
         try:
             while self.phase != "done" and (stop_period is None or self.period < stop_period):
                 started = time.perf_counter()
-                self.system.run(self.steps_per_period)
+                self._run_period()
                 self._steps_accumulated += self.steps_per_period
                 self.period += 1
                 self.fluid_update()
