@@ -23,7 +23,7 @@ import tomli_w
 from annotated_types import Ge, Gt, Le, Lt
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
 
-from bedload.constants import GRAVITY, VON_KARMAN
+from bedload.constants import GRAVITY, VON_KARMAN, tilted_gravity
 from bedload.errors import InputError
 from bedload.laws.drag import DragLaw, settling_velocity
 from bedload.laws.rheology import JOP_CLASSICAL, PAPER_BEDLOAD, Rheology
@@ -194,8 +194,7 @@ class Case(_Section):
     @property
     def gravity_vector(self) -> tuple[float, float, float]:
         """g (sin a, 0, -cos a) in m/s^2 in the tilted frame (x down the slope, z wall-normal)."""
-        a = self.channel.slope
-        return (GRAVITY * math.sin(a), 0.0, -GRAVITY * math.cos(a))
+        return tilted_gravity(self.channel.slope)
 
     def derived(self) -> "DerivedNumbers":
         return DerivedNumbers.of(self)

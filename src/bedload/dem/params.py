@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from bedload.constants import tilted_gravity  # noqa: F401  (re-exported by bedload.dem)
 from bedload.errors import InputError
 
 #: lowest normal restitution an underdamped contact can give: e -> exp(-2) as beta/omega -> infinity
@@ -69,11 +70,6 @@ def contact_duration(m_eff: float, stiffness_n: float, restitution: float = 1.0)
     omega0 = math.sqrt(stiffness_n / m_eff)
     omega = omega0 / math.sqrt(1.0 + x * x)
     return (math.pi - 2.0 * math.atan(x)) / omega
-
-
-def tilted_gravity(slope: float, g: float = 9.81) -> tuple[float, float, float]:
-    """Gravity (m/s^2) in the frame of a cell tilted by ``slope`` (rad): x down the slope, z wall-normal."""
-    return (g * math.sin(slope), 0.0, -g * math.cos(slope))
 
 
 def sphere_mass(diameter: float, density: float) -> float:
