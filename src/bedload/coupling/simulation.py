@@ -109,7 +109,7 @@ class CoupledSimulation:
         law = self.case.drag_law
         for _ in range(30):
             u_p = self.fluid.interpolate(pos[:, 2])
-            phi_p = np.interp(pos[:, 2], self.fluid.z, self.fluid_phi_nodes())
+            phi_p = self.fluid.interpolate(pos[:, 2], self._phi_nodes)
             k = 0.5 * f.density * math.pi * self.case.d**2 / 4 * drag_speed_product(np.abs(u_p), self.case.d,
                                                                                    f.viscosity, phi_p, law)
             _, prof = particle_profiles(self.grid, pos[:, 2], radii, vel, k * u_p, k)
@@ -155,9 +155,6 @@ class CoupledSimulation:
                       inputs=[system.positions, system.velocities, self._u_dev, self._phi_dev, *args,
                               system.external_force, self._drag_x, self._drag_k])
         s.add_force_hook(hook)
-
-    def fluid_phi_nodes(self) -> np.ndarray:
-        return self._phi_nodes
 
     def _upload_fluid(self):
         self._u_dev.assign(wp.array(self.fluid.u, dtype=self._real, device=self.device))
