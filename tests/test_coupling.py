@@ -64,7 +64,13 @@ def test_drag_and_buoyancy_on_one_grain_follow_the_laws():
     buoyancy = f.density * math.pi * case.d**3 / 6 * 9.81 * math.cos(case.channel.slope)
     assert force[:2] == pytest.approx(expected_drag[:2], rel=1e-12)
     assert force[2] == pytest.approx(expected_drag[2] + buoyancy, rel=1e-12)
-    assert sim._drag_x.numpy()[0] == pytest.approx(expected_drag[0], rel=1e-12)
+    # the reaction goes to the two fluid nodes around the centre, with the interpolation weights
+    dz = fluid.z[1] - fluid.z[0]
+    j = int(z_grain // dz)
+    t = z_grain / dz - j
+    node_drag = sim._node_drag.numpy()
+    assert node_drag[j] == pytest.approx((1 - t) * expected_drag[0], rel=1e-12)
+    assert node_drag[j + 1] == pytest.approx(t * expected_drag[0], rel=1e-12)
 
 
 def test_slice_to_fluid_transfer_conserves_integrals():
@@ -82,24 +88,92 @@ def test_fluid_receives_exactly_the_drag_the_grains_felt():
     """Momentum exchange: what the fluid loses at the velocity the grains saw is what they gained."""
     case = small_case()
     sim = CoupledSimulation.create(case, log=lambda line: None)
-    sim.system.run(sim.steps_per_period)
-    sim._steps_accumulated = sim.steps_per_period
-    drag_per_grain = sim._drag_x.numpy() / sim.steps_per_period      # time-averaged (N)
-    pos = sim.system.positions.numpy()
-    radii = sim.system.radii.numpy()
-    share = sliced_volumes(sim.grid, pos[:, 2], radii).fractions.sum(axis=1)  # part of each grain in the fluid
-    total_on_grains = np.sum(drag_per_grain * share) / sim.grid.area   # Pa
+    felt = np.zeros(sim.system.n)
+    steps = 40
+    for _ in range(steps):
+        sim.system.external_force.zero_()
+        for hook in sim.system._hooks:
+            hook(sim.system)
+        felt += sim.system.external_force.numpy()[:, 0]     # the hook adds drag (x) and buoyancy (z)
+        sim.system.external_force.zero_()
+        sim.system.run(1, graph=False)                          # calls the hook again, at the same state
+    # each step accumulated twice on the nodes (the call above and the one inside run)
+    total_on_grains = felt.sum() / steps / sim.grid.area        # Pa, mean over the steps
+    sim._steps_accumulated = 2 * steps
     u_old = sim.fluid.u.copy()
     sim.fluid_update()
-    # reconstruct the implicit drag term the fluid used and evaluate it at the old velocity
-    phi = sim.last["phi_nodes"]
-    _, prof = particle_profiles(sim.grid, pos[:, 2], radii, sim.last["velocities"], drag_per_grain,
-                               np.ones_like(drag_per_grain))
-    drag_nodes = sim.transfer.density(prof["drag_density"])
+    drag_nodes = sim.last["drag_density_nodes"]
     lost_by_fluid = np.sum(drag_nodes * sim.transfer.widths)
-    assert lost_by_fluid == pytest.approx(total_on_grains, rel=1e-12)
-    assert np.all(np.isfinite(sim.fluid.u)) and phi.max() <= 0.9
+    assert total_on_grains > 0
+    assert lost_by_fluid == pytest.approx(total_on_grains, rel=1e-9)
+    assert np.all(np.isfinite(sim.fluid.u)) and sim.last["phi_nodes"].max() <= 0.9
     assert not np.array_equal(u_old, sim.fluid.u)
+
+
+def test_device_reaction_matches_the_host_hat_spreading():
+    """The kernel's node sums of drag and coefficient equal hat_density of the per-grain laws."""
+    from bedload.coupling.averaging import hat_density
+
+    case = small_case()
+    sim = CoupledSimulation.create(case, log=lambda line: None)
+    sim.system.run(50)
+    sim._node_drag.zero_()
+    sim._node_coefficient.zero_()
+    sim.system.external_force.zero_()
+    for hook in sim.system._hooks:
+        hook(sim.system)
+    pos = sim.system.positions.numpy()
+    vel = sim.system.velocities.numpy()
+    f = case.fluid
+    u = np.interp(pos[:, 2], sim.fluid.z, sim.fluid.u)
+    phi = np.interp(pos[:, 2], sim.fluid.z, sim._phi_nodes)
+    drag = laws.drag_force(np.column_stack([u, 0 * u, 0 * u]) - vel, case.d, f.density, f.viscosity, phi,
+                           case.drag_law)[:, 0]
+    expected = hat_density(sim.fluid.z, pos[:, 2], drag, sim.grid.area)
+    sim._steps_accumulated = 1
+    got, _ = sim.take_drag_averages()
+    assert got == pytest.approx(expected, rel=1e-10, abs=1e-12 * np.abs(expected).max())
+
+
+def test_coupling_operator_is_dissipative():
+    """The exchange operator the fluid sees, M = N^T K N (hat functions), is symmetric positive
+    semi-definite, and lumping it on the diagonal (the implicit beta) dominates it: every mode of the
+    fluid-grain slip is damped. The volume-spread reaction it replaced has negative eigenvalues."""
+    from bedload.coupling.averaging import hat_density
+
+    rng = np.random.default_rng(4)
+    z_nodes = np.linspace(0.0, 0.1, 101)
+    dz = z_nodes[1]
+    zp = rng.uniform(0.0, 0.06, 3000)
+    k = rng.uniform(0.5, 1.5, zp.size)
+    n = z_nodes.size
+    m = np.zeros((n, n))
+    for i in range(n):
+        e = np.zeros(n)
+        e[i] = 1.0
+        m[:, i] = hat_density(z_nodes, zp, k * np.interp(zp, z_nodes, e), 1.0)   # D_j for u = e_i
+    w = np.diag(np.where(np.arange(n) == 0, 0.0, dz))
+    w[-1, -1] = dz / 2
+    weighted = w @ m                                          # sum_j D_j w_j: symmetric form
+    inner = weighted[1:, 1:]
+    assert np.allclose(inner, inner.T, rtol=1e-12, atol=1e-12 * np.abs(inner).max())
+    assert np.linalg.eigvalsh(0.5 * (inner + inner.T)).min() > -1e-9 * np.abs(inner).max()
+    lumped = np.diag(inner.sum(axis=1)) - inner
+    assert np.linalg.eigvalsh(0.5 * (lumped + lumped.T)).min() > -1e-9 * np.abs(inner).max()
+    # the old operator: u sampled at the centre, reaction spread over the sphere's volume (d = 6 mm)
+    grid = SliceGrid.from_bounds(0.0, 0.1, 0.0002, 0.06, 0.06)
+    transfer = ProfileTransfer(grid, z_nodes)
+    weights = sliced_volumes(grid, zp, np.full(zp.size, 0.003))
+    from bedload.coarse import force_density
+
+    old = np.zeros((n, n))
+    for i in range(n):
+        e = np.zeros(n)
+        e[i] = 1.0
+        old[:, i] = transfer.density(force_density(weights, k * np.interp(zp, z_nodes, e)))
+    sym_old = w @ old
+    sym_old = 0.5 * (sym_old + sym_old.T)[1:, 1:]
+    assert np.linalg.eigvalsh(sym_old).min() < -0.02 * np.linalg.eigvalsh(sym_old).max()
 
 
 def test_bed_below_threshold_stays_at_rest(tmp_path):
@@ -186,6 +260,39 @@ def test_nan_stops_the_run(tmp_path):
     sim.add(HealthCheck())
     with pytest.raises(SimulationError, match="particle"):
         sim.run(until=0.02)
+
+
+def test_shields_burst_stops_the_run_with_its_state(tmp_path):
+    """A fluid update returning theta far above the clear-water value stops the run (state saved)."""
+    case = small_case()
+    sim = CoupledSimulation.create(case, log=lambda line: None)
+    sim.checkpoint_path = tmp_path / "checkpoint.npz"
+    sim.system.run(sim.steps_per_period)
+    sim._steps_accumulated = sim.steps_per_period
+    sim.fluid_update()
+    check = HealthCheck()
+    limit = case.numerics.max_shields_factor * case.derived().shields_estimate
+    assert check.shields_limit(sim) == pytest.approx(limit)
+    check.act(sim)                                   # a healthy period passes
+    assert sim.shields_number() < limit
+    sim.last["reynolds_stress_faces"] = sim.last["reynolds_stress_faces"] * (1.01 * limit / sim.shields_number())
+    with pytest.raises(SimulationError, match=r"Shields number .* left the physical range"):
+        check.act(sim)
+    assert (tmp_path / "failed_checkpoint.npz").exists()
+    sim.last["reynolds_stress_faces"] = sim.last["reynolds_stress_faces"] * np.nan
+    with pytest.raises(SimulationError, match="Shields number nan"):
+        HealthCheck().act(sim)
+
+
+def test_intermittent_transport_near_threshold_does_not_trip_the_check():
+    """Near the threshold Qs* comes in bursts while theta stays put: a run there passes the check."""
+    case = small_case(channel={"water_depth": 4.0, "slope": 0.03})
+    sim = CoupledSimulation.create(case, log=lambda line: None)
+    sim.add(TimeSeries())
+    sim.add(HealthCheck())
+    sim.run(until=0.3)
+    theta = np.asarray(sim.series["shields"])
+    assert theta.max() < case.numerics.max_shields_factor * case.derived().shields_estimate
 
 
 def test_cli_refuses_bad_case_before_writing(tmp_path):

@@ -187,3 +187,51 @@ def test_steady_reports_non_convergence():
     col = FluidColumn.uniform(0.1, 100, slope=SLOPE)
     with pytest.raises(ConvergenceError, match="residual"):
         col.steady(max_iterations=2)
+
+
+def test_mixing_length_vanishes_inside_a_layered_packed_bed():
+    """A static bed whose layers scatter about the packing (0.56-0.63, as a DEM bed's slices do) is fully
+    damped below its surface, wherever the layers fall; above it l_m grows as kappa (z - z_surface)."""
+    from bedload.fluid.column import mixing_length
+
+    rng = np.random.default_rng(7)
+    d = 0.006
+    z = np.linspace(0.0, 25 * d, 251)
+    surface = 10 * d
+    for _ in range(20):
+        layers = 0.595 + 0.035 * np.sin(2 * np.pi * z / (0.9 * d) + rng.uniform(0, 2 * np.pi))
+        layers += rng.uniform(-0.01, 0.01, z.size)
+        layers[z < d] = 0.9                             # the rough bottom
+        top_layer = (z > surface - d) & (z <= surface)
+        layers[top_layer] = np.maximum(layers[top_layer], 0.615)   # a packed top layer
+        phi = np.where(z <= surface, layers, 0.0)
+        lm = mixing_length(z, phi, 0.61)
+        assert np.max(lm[z <= surface - d]) == 0.0
+        above = z > surface + d
+        half_cell = 0.5 * (z[1] - z[0])                # trapezoid across the jump at the surface
+        assert lm[above] == pytest.approx(0.41 * (z[above] - surface - half_cell), abs=0.41 * 0.02 * d)
+    # the literal integral of the raw profile lets turbulence in: l_m ~ 0.1 d at the surface
+    damping = (0.61 - np.minimum(phi, 0.61)) / 0.61
+    literal = 0.41 * np.concatenate(([0.0], np.cumsum(0.5 * (damping[1:] + damping[:-1]) * np.diff(z))))
+    assert literal[np.searchsorted(z, surface - d)] > 0.05 * d
+
+
+def test_mixing_length_is_continuous_in_each_node_of_phi():
+    """Raising one node of phi across phi_max changes l_m by no more than kappa * delta / phi_max times the
+    depth below it (no switch), unlike a threshold rule; monotone profiles keep the paper's formula."""
+    from bedload.fluid.column import mixing_length
+
+    z = np.linspace(0.0, 0.15, 151)
+    phi = np.where(z < 0.06, 0.55, 0.0)             # a loose bed: a threshold rule would switch l_m off below k
+    for k in (20, 45, 59):
+        for delta in (1e-3, 1e-2):
+            bumped = phi.copy()
+            bumped[k] = 0.605 + delta                   # from below to above phi_max = 0.61 for delta 1e-2
+            base = phi.copy()
+            base[k] = 0.605
+            change = np.max(np.abs(mixing_length(z, bumped) - mixing_length(z, base)))
+            assert change <= 0.41 * delta / 0.61 * (z[k] + 0.5 * (z[1] - z[0])) * (1 + 1e-9)
+    monotone = 0.6 * 0.5 * (1 - np.tanh((z - 0.06) / 0.005))
+    damping = (0.61 - np.minimum(monotone, 0.61)) / 0.61
+    paper = 0.41 * np.concatenate(([0.0], np.cumsum(0.5 * (damping[1:] + damping[:-1]) * np.diff(z))))
+    assert mixing_length(z, monotone) == pytest.approx(paper, rel=1e-14, abs=1e-16)

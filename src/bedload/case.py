@@ -109,6 +109,11 @@ class Numerics(_Section):
                                  "standard errors (s)")
     checkpoint_period: Time = Field(10.0, gt=0, le=1e7, description="simulated time between checkpoints (s)")
     seed: int = Field(0, ge=0, le=2**63 - 1, description="random seed (bed generation, fluctuations)")
+    deposition_friction: float = Field(0.1, ge=0, le=10.0, description="contact friction while the bed is "
+                                       "rained in (-); 0.1 packs it at ~0.61, the paper's bed (the run's "
+                                       "mu_p 0.4-0.5 leaves it at 0.58, see docs/dem.md)")
+    max_shields_factor: float = Field(3.0, ge=1.0, le=1e6, description="the run stops (state saved) when "
+                                      "theta exceeds this times the clear-water (depth-slope) Shields number (-)")
 
 
 class RheologySection(_Section):

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import sparse
 
-from bedload.coarse import SliceGrid, force_density, sliced_volumes, solid_average, volume_fraction
+from bedload.coarse import SliceGrid, sliced_volumes, solid_average, volume_fraction
 
 
 def slice_fluid_overlap(grid: SliceGrid, z_nodes: np.ndarray) -> sparse.csr_matrix:
@@ -39,9 +39,7 @@ class ProfileTransfer:
         self.grid = grid
         self.overlap = slice_fluid_overlap(grid, z_nodes)
         self.lengths = np.asarray(self.overlap.sum(axis=1)).ravel()
-        widths = np.diff(np.concatenate(([0.0], 0.5 * (z_nodes[1:] + z_nodes[:-1]), [z_nodes[-1]])))
-        widths[0] = 0.0
-        self.widths = widths
+        self.widths = control_widths(z_nodes)
 
     def density(self, slice_values: np.ndarray) -> np.ndarray:
         """Nodal values f_j with sum_j f_j w_j = sum_k f_k dz (w_j the node's control width)."""
@@ -60,18 +58,45 @@ class ProfileTransfer:
         return out
 
 
-def particle_profiles(grid: SliceGrid, z, radii, velocities, drag_x=None, drag_coefficient=None):
-    """phi, <v>^s (3 components) and, when given, the drag density and the drag coupling coefficient beta
-    (sum of per-grain linear coefficients per unit volume) on the slices.
+def control_widths(z_nodes: np.ndarray) -> np.ndarray:
+    """Control-volume width of each fluid node (m): [z_{j-1/2}, z_{j+1/2}], node n up to h; 0 for node 0."""
+    widths = np.diff(np.concatenate(([0.0], 0.5 * (z_nodes[1:] + z_nodes[:-1]), [z_nodes[-1]])))
+    widths[0] = 0.0
+    return widths
+
+
+def lump_into_fluid(node_sums: np.ndarray, z_nodes: np.ndarray, area: float) -> np.ndarray:
+    """Nodal densities f_j = S_j / (A w_j) of per-node sums S_j (the no-slip node 0 has no control volume:
+    its share goes to node 1), so that sum_j f_j w_j A = sum_j S_j exactly. Units: those of S per m^3."""
+    sums = np.asarray(node_sums, dtype=float).copy()
+    sums[1] += sums[0]
+    out = np.zeros_like(sums)
+    out[1:] = sums[1:] / (area * control_widths(z_nodes)[1:])
+    out[0] = out[1]
+    return out
+
+
+def hat_density(z_nodes: np.ndarray, z, values, area: float) -> np.ndarray:
+    """Nodal density of per-grain ``values`` spread with the hat functions of the uniform fluid nodes at the
+    grain centres ``z`` (m): the host twin of the reaction accumulated by the fluid-force kernel. Grains
+    outside [0, h] go to the end nodes, as the kernel's clamped interpolation samples them there."""
+    z_nodes = np.asarray(z_nodes, dtype=float)
+    dz = z_nodes[1] - z_nodes[0]
+    s = np.clip(np.asarray(z, dtype=float) / dz, 0.0, z_nodes.size - 1)
+    j = np.minimum(s.astype(np.int64), z_nodes.size - 2)
+    t = s - j
+    v = np.asarray(values, dtype=float)
+    sums = np.bincount(j, (1.0 - t) * v, minlength=z_nodes.size) + np.bincount(j + 1, t * v, minlength=z_nodes.size)
+    return lump_into_fluid(sums, z_nodes, area)
+
+
+def particle_profiles(grid: SliceGrid, z, radii, velocities):
+    """phi and <v>^s (3 components) on the slices.
 
     Returns (weights, dict) where weights are the exact sliced volumes (reused by the stress sampling).
     """
     weights = sliced_volumes(grid, z, radii)
-    profiles = {"phi": volume_fraction(weights), "v": solid_average(weights, velocities, fill_value=0.0)}
-    if drag_x is not None:
-        profiles["drag_density"] = force_density(weights, drag_x)
-        profiles["beta"] = force_density(weights, drag_coefficient)
-    return weights, profiles
+    return weights, {"phi": volume_fraction(weights), "v": solid_average(weights, velocities, fill_value=0.0)}
 
 
 def load_above(grid: SliceGrid, z, forces) -> np.ndarray:

@@ -4,9 +4,17 @@ At every DEM step each grain p gets
     F_D = 1/2 rho_f (pi d^2/4) C_D |u_f - v| (u_f - v),   C_D |w| = (a |w| + b nu_f/d) (1 - phi)^(-n)
     F_b = rho_f V_p g cos(a) e_z
 with the fluid velocity u_f = (u(z_p), 0, 0) and phi(z_p) interpolated linearly from the fluid nodes at the
-particle centre. The kernel also accumulates, per grain, the streamwise drag and the linear drag coefficient
-k_p = 1/2 rho_f (pi d^2/4) C_D|w| over the fluid period, so that the fluid receives the drag density the
-grains actually felt (time-averaged, exactly conservative).
+particle centre, u(z_p) = sum_j N_j(z_p) u_j with the hat functions N_j of the fluid nodes.
+
+The reaction goes back to the fluid through the same hat functions: at every step the kernel adds
+N_j(z_p) F_D,x and N_j(z_p) k_p (k_p = 1/2 rho_f (pi d^2/4) C_D|w|, the grain's linear drag coefficient) to
+the two fluid nodes around the grain's centre. Over a fluid period this gives the drag the fluid must lose,
+exactly what the grains gained (sum_j N_j = 1), and the coupling operator the fluid sees,
+M_ij = sum_p N_i(z_p) k_p N_j(z_p), is the transpose of the one that samples it: symmetric and positive,
+so the exchange dissipates energy in every mode. Spreading the reaction over the grain's volume instead
+(while sampling u at its centre) gives an operator with negative eigenvalues at wavelengths of ~0.7 d,
+which only the turbulent viscosity kept in check: once the bed's turbulence is damped, those modes grew
+(see docs/coupling.md, "Why the reaction goes through the hat functions").
 
 The drag law here is the Warp twin of :func:`bedload.laws.drag.drag_force`; tests/test_coupling.py checks that
 the two agree to round-off.
@@ -26,14 +34,6 @@ wp = init_warp()
 def fluid_force_kernels(real) -> SimpleNamespace:
     """Kernels for the scalar type ``real`` (``wp.float64`` or ``wp.float32``)."""
     vec3 = wp.types.vector(3, real)
-
-    @wp.func
-    def profile_at(values: wp.array(dtype=real), z: real, dz: real, n_nodes: int) -> real:
-        """Linear interpolation of nodal values (uniform spacing dz, node 0 at z = 0), clamped at the ends."""
-        s = wp.clamp(z / dz, real(0.0), real(n_nodes - 1))
-        j = wp.min(int(s), n_nodes - 2)
-        t = s - real(j)
-        return values[j] * (real(1.0) - t) + values[j + 1] * t
 
     @wp.func
     def drag_coefficient_times_speed(speed: real, phi: real, d: real, nu_f: real, a: real, b: real, n: real) -> real:
@@ -56,22 +56,28 @@ def fluid_force_kernels(real) -> SimpleNamespace:
         drag_n: real,
         buoyancy: real,
         external_force: wp.array(dtype=vec3),
-        drag_x_sum: wp.array(dtype=real),
-        drag_coefficient_sum: wp.array(dtype=real),
+        node_drag: wp.array(dtype=real),
+        node_coefficient: wp.array(dtype=real),
     ):
         p = wp.tid()
         z = positions[p][2]
-        u = profile_at(fluid_u, z, dz, n_nodes)
-        phi = profile_at(fluid_phi, z, dz, n_nodes)  # already capped at PHI_CAP on the host
+        s = wp.clamp(z / dz, real(0.0), real(n_nodes - 1))
+        j = wp.min(int(s), n_nodes - 2)
+        t = s - real(j)
+        u = fluid_u[j] * (real(1.0) - t) + fluid_u[j + 1] * t
+        phi = fluid_phi[j] * (real(1.0) - t) + fluid_phi[j + 1] * t  # already capped at PHI_CAP on the host
         w = vec3(u, real(0.0), real(0.0)) - velocities[p]
         area = real(0.25) * real(3.141592653589793) * d * d
         k = real(0.5) * rho_f * area * drag_coefficient_times_speed(wp.length(w), phi, d, nu_f, drag_a, drag_b, drag_n)
         drag = k * w
         external_force[p] = external_force[p] + drag + vec3(real(0.0), real(0.0), buoyancy)
-        drag_x_sum[p] = drag_x_sum[p] + drag[0]
-        drag_coefficient_sum[p] = drag_coefficient_sum[p] + k
+        # the reaction, through the same hat functions that sampled u and phi
+        wp.atomic_add(node_drag, j, (real(1.0) - t) * drag[0])
+        wp.atomic_add(node_drag, j + 1, t * drag[0])
+        wp.atomic_add(node_coefficient, j, (real(1.0) - t) * k)
+        wp.atomic_add(node_coefficient, j + 1, t * k)
 
-    return SimpleNamespace(vec3=vec3, fluid_force=fluid_force, profile_at=profile_at)
+    return SimpleNamespace(vec3=vec3, fluid_force=fluid_force)
 
 
 # Both precisions are built at import so the Warp module (and its cached binary) is the same in every process.

@@ -142,20 +142,38 @@ class ProfileSampler(Operation):
 
 
 class HealthCheck(Operation):
-    """Stops the run on NaN or an overlap above ``max_overlap`` d, after saving the state."""
+    """Stops the run, after saving its state, on NaN, on an overlap above ``max_overlap`` d, or when the
+    Shields number leaves the physical range: above ``numerics.max_shields_factor`` times the clear-water
+    (depth-slope) Shields number of the case, or not finite.
+
+    The grains can only slow the flow, so max R_xz stays at or below the clear-water value (the spin-up over
+    the still bed gives ~0.8-0.9 of it); a fluid update that returns several times that is a numerical
+    burst, not transport. The check looks at theta only: Qs* is legitimately intermittent near the threshold.
+    """
 
     trigger = Periodic(1)
 
-    def __init__(self, max_overlap: float = 0.05):
+    def __init__(self, max_overlap: float = 0.05, max_shields: float | None = None):
         self.max_overlap = max_overlap
+        self.max_shields = max_shields
+
+    def shields_limit(self, sim) -> float:
+        if self.max_shields is not None:
+            return self.max_shields
+        return sim.case.numerics.max_shields_factor * sim.case.derived().shields_estimate
 
     def act(self, sim):
         pos, vel = sim.last["positions"], sim.last["velocities"]
         bad = ~(np.isfinite(pos).all(axis=1) & np.isfinite(vel).all(axis=1))
         problem = None
+        theta = sim.shields_number()
+        limit = self.shields_limit(sim)
         if bad.any():
             p = int(np.flatnonzero(bad)[0])
             problem = f"non-finite position or velocity of particle {p}"
+        elif not (math.isfinite(theta) and theta <= limit):
+            problem = (f"Shields number {theta:.4g} left the physical range (limit {limit:.4g} = "
+                       f"numerics.max_shields_factor x the clear-water value): a numerical burst")
         else:
             c = sim.system.contacts()
             if c.i.size:

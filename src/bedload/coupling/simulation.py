@@ -25,7 +25,7 @@ import numpy as np
 
 from bedload.case import Case
 from bedload.coarse import SliceGrid
-from bedload.coupling.averaging import ProfileTransfer, particle_profiles
+from bedload.coupling.averaging import ProfileTransfer, hat_density, lump_into_fluid, particle_profiles
 from bedload.coupling.fluid_forces import FLUID_FORCE_KERNELS
 from bedload.coupling.schedule import Operation
 from bedload.errors import InputError
@@ -88,9 +88,11 @@ class CoupledSimulation:
 
         params = dem_params(case)
         n_mobile = case.derived().mobile_particles
-        log(f"building the bed: {n_mobile} mobile grains over a rough bottom (seed {case.numerics.seed})")
+        friction = case.numerics.deposition_friction
+        log(f"building the bed: {n_mobile} mobile grains rained onto a rough bottom (seed {case.numerics.seed}, "
+            f"friction {friction:g} while depositing)")
         started = time.perf_counter()
-        info = build_bed(params, n_mobile, seed=case.numerics.seed, device=device)
+        info = build_bed(params, n_mobile, seed=case.numerics.seed, device=device, friction=friction)
         system = info.system
         log(f"bed deposited in {time.perf_counter() - started:.1f} s: packing {info.packing_fraction:.3f}, "
             f"bed top {info.bed_top / case.d:.2f} d")
@@ -103,21 +105,23 @@ class CoupledSimulation:
         return sim
 
     def spin_up_fluid(self, log=print) -> None:
-        """Steady fluid over the still bed: Picard on the grain drag coefficients (v = 0)."""
+        """Steady fluid over the still bed: Picard on the grain drag coefficients (v = 0), with the grains'
+        reaction spread on the fluid nodes as the force kernel spreads it."""
         pos, vel, radii = self._particle_arrays()
         f = self.case.fluid
         law = self.case.drag_law
+        z = self.fluid.z
+        _, prof = particle_profiles(self.grid, pos[:, 2], radii, vel)
+        phi = np.minimum(self.transfer.average(prof["phi"]), PHI_CAP)
+        self._phi_nodes = phi
         for _ in range(30):
             u_p = self.fluid.interpolate(pos[:, 2])
-            phi_p = self.fluid.interpolate(pos[:, 2], self._phi_nodes)
+            phi_p = self.fluid.interpolate(pos[:, 2], phi)
             k = 0.5 * f.density * math.pi * self.case.d**2 / 4 * drag_speed_product(np.abs(u_p), self.case.d,
                                                                                    f.viscosity, phi_p, law)
-            _, prof = particle_profiles(self.grid, pos[:, 2], radii, vel, k * u_p, k)
-            phi = np.minimum(self.transfer.average(prof["phi"]), PHI_CAP)
-            beta = self.transfer.density(prof["beta"])
+            beta = hat_density(z, pos[:, 2], k, self.grid.area)
             u_before = self.fluid.u.copy()
             self.fluid.steady(phi=phi, beta=beta, vp=0.0)
-            self._phi_nodes = phi
             change = np.max(np.abs(self.fluid.u - u_before)) / max(np.max(np.abs(self.fluid.u)), 1e-12)
             if change < 1e-8:
                 break
@@ -132,8 +136,8 @@ class CoupledSimulation:
         self._real = wp.float64 if s.params.dtype == "float64" else wp.float32
         self._kernels = FLUID_FORCE_KERNELS[s.params.dtype]
         n = s.n
-        self._drag_x = wp.zeros(n, dtype=self._real, device=self.device)
-        self._drag_k = wp.zeros(n, dtype=self._real, device=self.device)
+        self._node_drag = wp.zeros(self.fluid.z.size, dtype=self._real, device=self.device)
+        self._node_coefficient = wp.zeros(self.fluid.z.size, dtype=self._real, device=self.device)
         self._steps_accumulated = 0
         self._phi_nodes = getattr(self, "_phi_nodes", np.zeros(self.fluid.z.size))
         self._u_dev = wp.array(self.fluid.u, dtype=self._real, device=self.device)
@@ -153,7 +157,7 @@ class CoupledSimulation:
         def hook(system):
             wp.launch(self._kernels.fluid_force, dim=system.n, device=self.device,
                       inputs=[system.positions, system.velocities, self._u_dev, self._phi_dev, *args,
-                              system.external_force, self._drag_x, self._drag_k])
+                              system.external_force, self._node_drag, self._node_coefficient])
         s.add_force_hook(hook)
 
     def _upload_fluid(self):
@@ -161,14 +165,17 @@ class CoupledSimulation:
         self._phi_dev.assign(wp.array(self._phi_nodes, dtype=self._real, device=self.device))
 
     def take_drag_averages(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per-grain drag (N) and drag coefficient (kg/s) averaged over the steps since the last call."""
+        """The grains' reaction on the fluid nodes averaged over the steps since the last call: the drag
+        density (N/m^3) and the coupling coefficient beta (kg m^-3 s^-1), both per unit volume of the node's
+        control volume, so that sum_j D_j w_j A is the mean streamwise drag the grains felt (N)."""
         steps = max(self._steps_accumulated, 1)
-        drag = self._drag_x.numpy().astype(float) / steps
-        coef = self._drag_k.numpy().astype(float) / steps
-        self._drag_x.zero_()
-        self._drag_k.zero_()
+        z, area = self.fluid.z, self.grid.area
+        drag = lump_into_fluid(self._node_drag.numpy().astype(float) / steps, z, area)
+        beta = lump_into_fluid(self._node_coefficient.numpy().astype(float) / steps, z, area)
+        self._node_drag.zero_()
+        self._node_coefficient.zero_()
         self._steps_accumulated = 0
-        return drag, coef
+        return drag, beta
 
     # --- state access ----------------------------------------------------------------------------------
     def _particle_arrays(self):
@@ -191,18 +198,18 @@ class CoupledSimulation:
     def fluid_update(self) -> None:
         """Average the grains onto the slices, advance the fluid one period, hand u_f(z) back."""
         pos, vel, radii = self._particle_arrays()
-        drag, coef = self.take_drag_averages()
-        weights, prof = particle_profiles(self.grid, pos[:, 2], radii, vel, drag, coef)
+        drag_nodes, beta = self.take_drag_averages()
+        weights, prof = particle_profiles(self.grid, pos[:, 2], radii, vel)
         phi = np.minimum(self.transfer.average(prof["phi"]), PHI_CAP)
-        beta = self.transfer.density(prof["beta"])
-        drag_nodes = self.transfer.density(prof["drag_density"])
         u_old = self.fluid.u
         v_eff = np.where(beta > 0, u_old - drag_nodes / np.where(beta > 0, beta, 1.0), 0.0)
         state = self.fluid.step(self.case.numerics.fluid_period, phi=phi, beta=beta, vp=v_eff)
         self._phi_nodes = phi
         self._upload_fluid()
         self.last = {"weights": weights, "positions": pos, "velocities": vel, "radii": radii,
-                     "phi": prof["phi"], "vx_p": prof["v"][:, 0], "drag_density": prof["drag_density"],
+                     "phi": prof["phi"], "vx_p": prof["v"][:, 0],
+                     "drag_density": np.interp(self.grid.centres, self.fluid.z, drag_nodes),
+                     "drag_density_nodes": drag_nodes, "beta_nodes": beta,
                      "reynolds_stress_faces": state.reynolds_stress, "viscous_stress_faces": state.viscous_stress,
                      "phi_nodes": phi}
 

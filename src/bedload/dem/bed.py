@@ -130,6 +130,7 @@ def build_bed(
     drag_time: float | None = None,
     max_time: float = 10.0,
     bottom_spacing: float = 0.75,
+    friction: float | None = None,
 ) -> DepositedBed:
     """Rain ``n_mobile`` grains onto a fixed rough bottom and let them settle (deterministic in ``seed``).
 
@@ -137,8 +138,10 @@ def build_bed(
     slope is applied afterwards, by ``params.gravity``). A linear drag with relaxation time
     ``drag_time`` (s; default ``5 sqrt(d/g)``) damps the settling. The deposition stops once the kinetic
     energy per grain is below ``ke_threshold * m g d``; it raises :class:`SimulationError` if that takes
-    more than ``max_time`` simulated seconds. Returns a :class:`DepositedBed` whose system has ``params``
-    (tilted gravity) and the velocities zeroed."""
+    more than ``max_time`` simulated seconds. ``friction`` is the contact friction during the deposition
+    (default: ``params.friction``); a lower value packs the bed closer (measured in docs/dem.md, "The
+    deposited bed"). Returns a :class:`DepositedBed` whose system has ``params`` (tilted gravity, the run's
+    friction) and the velocities zeroed."""
     if not (isinstance(n_mobile, (int, np.integer)) and n_mobile >= 1):
         raise InputError(f"n_mobile must be a positive integer, got {n_mobile!r}")
     g = float(np.linalg.norm(params.gravity))
@@ -156,7 +159,10 @@ def build_bed(
     grains = rain_positions(params.cell_x, params.cell_y, d, int(n_mobile), 1.8 * d, rng)
     positions = np.concatenate([bottom, grains])
     fixed = np.arange(len(positions)) < len(bottom)
-    falling = replace(params, gravity=(0.0, 0.0, -g))
+    if friction is not None and not 0.0 <= friction <= 10.0:
+        raise InputError(f"deposition friction must be in [0, 10], got {friction}")
+    falling = replace(params, gravity=(0.0, 0.0, -g),
+                      friction=params.friction if friction is None else float(friction))
     system = ParticleSystem(falling, positions, 0.5 * d, fixed, device=device)
     real = getattr(wp, params.dtype)
     drag = KERNELS[params.dtype].linear_drag

@@ -4,7 +4,8 @@ ReynoldsStressTensorClosure, mixingLength).
     rho_f (1-phi) du/dt = d/dz[ rho_f ((1-phi) nu_f + nu_t) du/dz ] + rho_f (1-phi) g sin(a) - beta (u - v_p)
 
 with nu_t = (1-phi) l_m^2 |du/dz| and the Li & Sawamoto (1995) mixing length
-l_m(z) = kappa * integral_0^z (phi_max - min(phi, phi_max))/phi_max dz'. The drag density of the particle
+l_m(z) = kappa * integral_0^z (phi_max - min(Phi, phi_max))/phi_max dz', Phi the packing envelope of phi
+from the top (see :func:`mixing_length`). The drag density of the particle
 phase is written implicitly as beta(z) (u - v_p(z)); beta and v_p are inputs (the EL model averages them
 over the particles, the EE model computes them from its solid phase).
 
@@ -30,12 +31,32 @@ from bedload.constants import GRAVITY, VON_KARMAN
 from bedload.errors import ConvergenceError, InputError
 
 
-def mixing_length(z, phi, phi_max=0.61, kappa=VON_KARMAN):
-    """Li & Sawamoto mixing length l_m at the nodes z (m), phi given at the nodes (trapezoidal integral).
+def packing_envelope(phi):
+    """The monotone envelope of phi taken from the top: Phi(z) = max_{z' >= z} phi(z') (nodes from bottom up).
 
-    phi is clipped at phi_max inside the integral, so l_m stops growing inside a packed bed.
+    It is the densest packing found at or above each level. It is continuous in phi (changing one node by
+    delta changes Phi by at most delta) and equals phi wherever phi decreases upward, as it does in a
+    time-averaged bed and in the EE model's profiles.
     """
-    damping = (phi_max - np.minimum(phi, phi_max)) / phi_max
+    phi = np.asarray(phi, dtype=float)
+    return np.maximum.accumulate(phi[::-1])[::-1]
+
+
+def mixing_length(z, phi, phi_max=0.61, kappa=VON_KARMAN):
+    """Mixing length l_m at the nodes z (m) (paper eq. mixingLength, after Li & Sawamoto 1995), phi at the
+    nodes (trapezoidal integral):
+
+        l_m(z) = kappa * integral_0^z (phi_max - min(Phi, phi_max)) / phi_max dz',   Phi = packing_envelope(phi)
+
+    The paper builds l_m so that "the turbulence is completely damped inside the granular bed". A DEM bed
+    is layered: its slice fractions scatter by +-0.02-0.05 about the packing from one layer to the next,
+    so the integral of the raw phi (clipped at phi_max) collects the deficits of the loose layers and lets
+    turbulence into a packed bed. With the envelope, every level below the highest one that reaches
+    phi_max counts as packed (YADE's HydroForceEngine rule, ilm = 2), and above it the damping follows the
+    densest packing above, so l_m is a continuous function of phi (no switch when one node crosses
+    phi_max) and is unchanged for profiles that decrease upward (clear water, the EE model).
+    """
+    damping = (phi_max - np.minimum(packing_envelope(phi), phi_max)) / phi_max
     increments = 0.5 * (damping[1:] + damping[:-1]) * np.diff(z)
     return kappa * np.concatenate(([0.0], np.cumsum(increments)))
 
