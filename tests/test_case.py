@@ -74,6 +74,27 @@ def test_missing_file_and_bad_toml(tmp_path):
         load_case(bad)
 
 
+def test_directory_and_non_utf8_case_files_get_one_line_errors(tmp_path):
+    with pytest.raises(InputError, match="is a directory"):
+        load_case(tmp_path)
+    latin = tmp_path / "latin1.toml"
+    latin.write_bytes('name = "caf\u00e9"\n'.encode("latin-1"))
+    with pytest.raises(InputError, match="not UTF-8"):
+        load_case(latin)
+    for target in (tmp_path, latin):
+        out = subprocess.run([sys.executable, "-m", "bedload", "validate", str(target)], capture_output=True,
+                             text=True)
+        assert out.returncode == 2, out.stderr
+        assert out.stderr.strip().count("\n") == 0 and "Traceback" not in out.stderr
+
+
+def test_new_numerics_fields_are_validated():
+    with pytest.raises(InputError, match="numerics.deposition_friction"):
+        case_from_dict({"numerics": {"deposition_friction": -0.1}})
+    with pytest.raises(InputError, match="numerics.max_shields_factor"):
+        case_from_dict({"numerics": {"max_shields_factor": 0.5}})
+
+
 def test_cli_validate_exit_codes(tmp_path):
     ok = subprocess.run([sys.executable, "-m", "bedload", "validate", str(ROOT / "examples/cases/r2d6s2.toml")],
                         capture_output=True, text=True)

@@ -293,12 +293,19 @@ def case_from_dict(data: dict[str, Any], source: str = "case") -> Case:
 
 
 def read_toml(path: str | Path, kind: str = "case") -> dict[str, Any]:
-    """The table of a TOML file; :class:`InputError` (one line) when it is missing or not valid TOML."""
+    """The table of a TOML file; :class:`InputError` (one line) when it is missing, a directory, unreadable,
+    not UTF-8 or not valid TOML."""
     path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{kind} file '{path}' is a directory, not a TOML file")
     if not path.is_file():
         raise InputError(f"{kind} file '{path}' does not exist")
     try:
-        return tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as error:
+        raise InputError(f"{path}: not UTF-8 text (byte {error.start}: {error.reason}); TOML files are UTF-8") from None
+    except OSError as error:
+        raise InputError(f"{kind} file '{path}': cannot be read ({error.strerror})") from None
     except tomllib.TOMLDecodeError as error:
         raise InputError(f"{path}: not valid TOML: {str(error).splitlines()[0]}") from None
 
