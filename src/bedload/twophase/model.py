@@ -35,6 +35,7 @@ from bedload.laws.dimensionless import inertial_dry
 from bedload.laws.drag import drag_coupling_coefficient
 from bedload.laws.transport import einstein_number, transport_rate
 from bedload.twophase.rheology import (
+    friction_from_volume_fraction,
     inertial_from_regularised_friction,
     regularised_friction,
     regularised_friction_slope,
@@ -144,7 +145,8 @@ class _Problem:
         self.streamwise = self.rho_p * self.g * self.sin_a
         # largest admissible inertial number: phi(I) > 0 (linear law) and finite
         i_max = self.rheology.max_inertial
-        self.i_cap = 0.999 * i_max if np.isfinite(i_max) else 1e3
+        # the suspension tail (phi -> 0, mu -> mu_2) needs the law far out: I = 1e8 is phi ~ 2e-8 phi_max
+        self.i_cap = 0.999 * i_max if np.isfinite(i_max) else (1e8 if self.suspension else 1e3)
         self.mu_cap = float(regularised_friction(self.rheology, self.i_cap, self.reg))
         self.capped = False
         self.cap_slope = float(1.0 / regularised_friction_slope(self.rheology, self.i_cap, self.reg))
@@ -164,18 +166,6 @@ class _Problem:
         v_at = np.interp(self.z, zm[::-1], vm[::-1])
         v = np.where(dm > 1e-14 * self.volume, v, v_at)
         return phi, v, m_edges
-
-    def drift_flux(self, phi, u):
-        """J = -nu_t dphi/dz at the nodes (m/s), nu_t from the column's own closure (R = rho_f nu_t du/dz)."""
-        _, r = self.column.stresses(phi, u)
-        grad = np.diff(u) / self.dz
-        with np.errstate(invalid="ignore", divide="ignore"):
-            nu_t = np.where(np.abs(grad) > 0, r / (self.rho_f * grad), 0.0)
-        j_faces = -nu_t * np.diff(phi) / self.dz
-        j = np.zeros_like(phi)
-        j[1:-1] = 0.5 * (j_faces[1:] + j_faces[:-1])
-        j[-1] = 0.0                                  # dphi/dz = 0 at the free surface
-        return np.clip(j, 0.0, None), nu_t
 
     # --- the coupled streamwise momentum balances for a given phi and P_p ---------------------------
     def shear_rate(self, tau, p):
@@ -318,25 +308,93 @@ class _Problem:
             x = x + delta
         return None
 
-    # --- forces on the grains of each control volume -------------------------------------------------
-    def grain_forces(self, phi, u, v, beta, ud):
-        """(fx_cv, fz_cv): streamwise drag and wall-normal drift support on the solid of each CV (Pa)."""
-        w = self.column.control_widths
-        fx = beta * (u - v) * w
-        if self.suspension:
-            with np.errstate(invalid="ignore", divide="ignore"):
-                k = np.where(phi > 0, beta / np.maximum(phi, PHI_FLOOR), 0.0)
-            fz = k * ud * phi * w
-        else:
-            fz = np.zeros_like(phi)
-        return fx, fz
+    # --- the drift-velocity (suspension) balance on the solid grid ------------------------------------
+    def drift_coefficients(self, phi, u, v, ud, zm):
+        """(K nu_t, nu_t) at the midpoints of the solid grid: K = beta/phi = (3/4)(rho_f/d) C_D |w|
+        (kg m^-3 s^-1, eq. drag: the drag per unit solid volume and unit slip) and nu_t (m^2/s) the column's
+        eddy viscosity (R_xz = rho_f nu_t du/dz, eq. ReynoldsStressTensorClosure), both taken at z(m)."""
+        _, r = self.column.stresses(phi, u)
+        grad = np.diff(u) / self.dz
+        with np.errstate(invalid="ignore", divide="ignore"):
+            nu_t = np.where(np.abs(grad) > 0, r / (self.rho_f * grad), 0.0)
+        phi_eff = np.maximum(phi, PHI_FLOOR)
+        slip = np.hypot(u - v, ud)
+        k = drag_coupling_coefficient(phi_eff, slip, self.d, self.rho_f, self.nu_f, self.law) / phi_eff
+        zmid = 0.5 * (zm[1:] + zm[:-1])
+        zf = 0.5 * (self.z[1:] + self.z[:-1])
+        nu_m = np.interp(zmid, zf, np.clip(nu_t, 0.0, None))
+        return np.interp(zmid, self.z, k) * nu_m, nu_m
 
-    def pressure_faces(self, m_edges, fz_cv):
-        """P_p on the fluid faces from the weight of the solid above minus the drift support (Pa)."""
-        cum_fz = np.concatenate((np.cumsum(fz_cv[::-1])[::-1], [0.0]))
-        p = self.weight * m_edges - cum_fz
-        p = np.maximum(p, 1e-3 * self.weight * m_edges)
-        return p[1:-1]
+    def pressure_on_solid_grid(self, phim, knu):
+        """P_p(m) (Pa) on the solid grid from eq. partZZ with the drift support written in m:
+        dP/dm = (rho_p - rho_f) g cos a - K nu_t dphi/dm, P(0) = 0 (u_d = nu_t dphi/dm since dm = -phi dz)."""
+        dp = self.weight * np.diff(self.m) - knu * np.diff(phim)
+        return np.concatenate(([0.0], np.cumsum(dp)))
+
+    def tau_on_solid_grid(self, m_edges, tau, p_faces):
+        """tau_p (Pa) at the solid points, linear in m between the loaded fluid faces, 0 at m = 0."""
+        mf = m_edges[1:-1]
+        loaded = (p_faces > 0) & (mf > 0)
+        mm = np.concatenate(([0.0], mf[loaded][::-1]))
+        return np.interp(self.m, mm, np.concatenate(([0.0], tau[loaded][::-1])))
+
+    def suspension_target(self, phim, knu, tau_m, tol=1e-13, max_iterations=60):
+        """phi(m) and P_p(m) that satisfy, for the given tau_p(m) and K nu_t, both the wall-normal balance
+        with the drift support (see :meth:`pressure_on_solid_grid`) and the rheology
+        tau_p = mu_reg(I(phi)) P_p, **implicitly** (damped Newton on the (2,2)-banded system).
+
+        The support depends on phi locally, so a lagged (explicit) drift diverges once it is a sizeable
+        fraction of the weight (the stress ratio near mu_2 amplifies any change of P_p); solving the two
+        relations together removes that stiffness. The top point (m = 0) takes the ratio of its neighbour."""
+        n = self.m.size - 1
+        w_dm = self.weight * np.diff(self.m)
+        phi_max = self.rheology.phi_max
+        phi = np.clip(phim.copy(), 1e-12, phi_max * (1.0 - 1e-15))
+        p = self.pressure_on_solid_grid(phi, knu)
+        i = np.arange(1, n + 1)
+        N = 2 * n + 1
+        for _ in range(max_iterations):
+            mu, dmu = friction_from_volume_fraction(self.rheology, phi, self.reg)
+            res = np.empty(N)
+            res[0] = mu[0] * p[1] - tau_m[1]
+            res[2 * i - 1] = p[1:] - p[:-1] - w_dm + knu * (phi[1:] - phi[:-1])
+            res[2 * i] = mu[1:] * p[1:] - tau_m[1:]
+            ab = np.zeros((5, N))
+            def put(r, c, val):
+                ab[2 + r - c, c] = val
+            put(0, 0, dmu[0] * p[1])
+            put(0, 2, mu[0])
+            put(2 * i - 1, 2 * i, 1.0)
+            put(2 * i[1:] - 1, 2 * i[1:] - 2, -1.0)
+            put(2 * i - 1, 2 * i - 1, knu)
+            put(2 * i - 1, np.concatenate(([0], 2 * i[1:] - 3)), -knu)
+            put(2 * i, 2 * i - 1, dmu[1:] * p[1:])
+            put(2 * i, 2 * i, mu[1:])
+            try:
+                delta = -solve_banded((2, 2), ab, res)
+            except (ValueError, np.linalg.LinAlgError):
+                break
+            if not np.all(np.isfinite(delta)):
+                break
+            dphi = np.concatenate(([delta[0]], delta[2 * i - 1]))
+            new = np.clip(phi + dphi, 0.1 * phi, phi_max - 0.1 * (phi_max - phi))
+            p = np.concatenate(([0.0], p[1:] + delta[2 * i]))
+            change = float(np.max(np.abs(new - phi) / phi))
+            phi = new
+            if change < tol:
+                break
+        return phi, p
+
+    def drift_velocity_nodes(self, phim, nu_m, zm):
+        """(u_d)_z = -(nu_t/phi) dphi/dz = nu_t dphi/dm (m/s) on the fluid nodes (0 above the solid)."""
+        ud_m = nu_m * np.diff(phim) / np.diff(self.m)
+        zmid = 0.5 * (zm[1:] + zm[:-1])
+        return np.clip(np.interp(self.z, zmid[::-1], ud_m[::-1], left=ud_m[-1], right=0.0), 0.0, None)
+
+    # --- forces on the grains of each control volume -------------------------------------------------
+    def pressure_faces(self, m_edges):
+        """P_p on the fluid faces from the buoyant weight of the solid above (Pa), no drift support."""
+        return (self.weight * m_edges)[1:-1]
 
 
 def solve(case, cells: int | None = None, suspension: bool = False, fluid: bool = True, *,
@@ -345,8 +403,10 @@ def solve(case, cells: int | None = None, suspension: bool = False, fluid: bool 
     """Steady uniform EE solution of ``case`` (see the module docstring and docs/twophase.md).
 
     cells: fluid cells over h_EE (default :func:`default_cells`, d/10 spacing).
-    suspension: the drift-velocity support (u_d)_z = -(nu_t/phi) dphi/dz in the wall-normal balance
-        (experimental; off by default: with the mu(I) closure it converges only at low Shields numbers).
+    suspension: the drift velocity (u_d)_z = -(nu_t/phi) dphi/dz (eq. drag) in the wall-normal balance
+        (eq. partZZ) and in |w|; the support is solved implicitly with the rheology on the solid grid
+        (:meth:`_Problem.suspension_target`). Experimental, off by default: it converges at some Shields
+        numbers (0.1, 0.3, 0.8 for r2d6s2) and not at others (0.05, 0.07, 0.2, 0.5), see docs/twophase.md.
     fluid: False gives the dry granular limit (no fluid column, no buoyancy, no drag).
     relaxation, anderson, growth: under-relaxation and Anderson depth of the distribution update, growth
         factor of the pseudo-time step. They change the path, not the answer.
@@ -372,7 +432,7 @@ def solve(case, cells: int | None = None, suspension: bool = False, fluid: bool 
     if dt is None:
         dt = 0.01 * math.sqrt(prob.h / (prob.g * prob.sin_a))
     ud = np.zeros(n)
-    fz = np.zeros(n)
+    knu = np.zeros(m.size - 1)
     zf = 0.5 * (prob.z[1:] + prob.z[:-1])
     residual = np.inf
     dm = np.diff(m)
@@ -382,7 +442,11 @@ def solve(case, cells: int | None = None, suspension: bool = False, fluid: bool 
         inv = 1.0 / phim
         zm = np.concatenate((np.cumsum((0.5 * (inv[1:] + inv[:-1]) * dm)[::-1])[::-1], [0.0]))
         phi, _, m_edges = prob.bin(zm, np.zeros_like(zm))
-        p_faces = prob.pressure_faces(m_edges, fz)
+        if prob.suspension:
+            p_m = prob.pressure_on_solid_grid(phim, knu)
+            p_faces = np.interp(m_edges[1:-1], m, p_m)
+        else:
+            p_faces = prob.pressure_faces(m_edges)
         for _ in range(30):
             new = prob.step(phi, p_faces, ud, x, dt)
             if new is not None:
@@ -394,7 +458,14 @@ def solve(case, cells: int | None = None, suspension: bool = False, fluid: bool 
         u, v = x[0::3], x[1::3]
         res_f, res_s, res_c, beta = prob.steady_residual(phi, p_faces, ud, x)
         # target phi(m) = phi(I(mu)) with mu = tau_p / P_p interpolated in m between the fluid faces
-        target = prob.target_phi(m_edges, x[2::3][:-1], p_faces)
+        if prob.suspension:
+            knu, nu_m = prob.drift_coefficients(phi, u, v, ud, zm)
+            tau_m = prob.tau_on_solid_grid(m_edges, x[2::3][:-1], p_faces)
+            target, _ = prob.suspension_target(phim, knu, tau_m)
+            # trust region of the pseudo-time march: phi changes by at most a factor 2 per iteration
+            target = np.clip(target, 0.5 * phim, np.minimum(2.0 * phim, phi_max))
+        else:
+            target = prob.target_phi(m_edges, x[2::3][:-1], p_faces)
         change = target - phim
         # residual of the solid distribution: change of the bed-height map z(m) it implies (relative to
         # the bed height), an integral measure that is insensitive to a vanishing mass at the very top
@@ -402,12 +473,9 @@ def solve(case, cells: int | None = None, suspension: bool = False, fluid: bool 
         z_t = np.concatenate((np.cumsum((0.5 * (inv_t[1:] + inv_t[:-1]) * dm)[::-1])[::-1], [0.0]))
         res_phi = float(np.max(np.abs(z_t - zm)) / zm[0])
         if prob.suspension:
-            j, _ = prob.drift_flux(phi, u)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                ud_new = np.where(phi > 0, j / np.maximum(phi, PHI_FLOOR), 0.0)
+            ud_new = prob.drift_velocity_nodes(phim, nu_m, zm)
             res_ud = float(np.max(np.abs(ud_new - ud)) / max(np.max(np.abs(v)), 1e-3))
-            ud = ud + relaxation * (ud_new - ud)
-            _, fz = prob.grain_forces(phi, u, v, beta, ud)
+            ud = ud_new
         else:
             res_ud = 0.0
         residual = max(res_f, res_s, res_c, res_phi, res_ud)
