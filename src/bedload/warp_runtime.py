@@ -31,9 +31,48 @@ def init_warp():
         # noise for users; BEDLOAD_WARP_LOG=info|warning brings them back.
         level = {"debug": wp.LOG_DEBUG, "info": wp.LOG_INFO, "warning": wp.LOG_WARNING, "error": wp.LOG_ERROR}
         wp.config.log_level = level.get(os.environ.get("BEDLOAD_WARP_LOG", "error").lower(), wp.LOG_ERROR)
-        wp.init()
+        if os.environ.get("BEDLOAD_WARP_LOG"):
+            wp.init()
+        else:
+            _init_without_driver_warning(wp)
         _initialised = True
     return wp
+
+
+NO_DRIVER_WARNING = "Could not find or load the NVIDIA CUDA driver"
+
+
+def _init_without_driver_warning(wp) -> None:
+    """``wp.init()`` with the native library's "no CUDA driver" line on CPU-only machines dropped.
+
+    Warp's C++ core writes that line to file descriptor 2 whatever ``wp.config.log_level`` says, so the
+    descriptor is pointed at a temporary file during the call; every other line is written back to stderr.
+    """
+    import sys
+    import tempfile
+
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError, AttributeError):   # no usable descriptor 2: nothing to filter
+        wp.init()
+        return
+    with tempfile.TemporaryFile() as capture:
+        os.dup2(capture.fileno(), 2)
+        try:
+            wp.init()
+        finally:
+            try:
+                sys.stderr.flush()
+            except (OSError, ValueError):
+                pass
+            os.dup2(saved, 2)
+            os.close(saved)
+        capture.seek(0)
+        text = capture.read().decode(errors="replace")
+    kept = [line for line in text.splitlines() if NO_DRIVER_WARNING not in line]
+    if kept:
+        sys.stderr.write("\n".join(kept) + "\n")
 
 
 def cuda_available() -> bool:
