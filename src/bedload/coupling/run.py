@@ -53,17 +53,24 @@ def schedule(sim: CoupledSimulation, out: Path, progress=None) -> None:
         sim.add(Progress(sim, progress))
 
 
-def prepare(case_file: Path | None, out: Path, device: str = "cpu", resume: bool = False,
+def _case_of(case_file: Path | Case) -> Case:
+    """A case file's validated case (a :class:`Case` is taken as it is)."""
+    return case_file if isinstance(case_file, Case) else load_case(case_file)
+
+
+def prepare(case_file: Path | Case | None, out: Path, device: str = "cpu", resume: bool = False,
             averaging_duration: float | None = None, progress=None, echo=None) -> CoupledSimulation:
-    """A simulation for ``out``: new (from ``case_file``) or resumed from ``out/checkpoint.npz``."""
+    """A simulation for ``out``: new (from ``case_file``, a path or a :class:`Case`) or resumed from
+    ``out/checkpoint.npz``."""
     out = Path(out)
     checkpoint = out / "checkpoint.npz"
     if resume:
         if not checkpoint.is_file():
             raise InputError(f"--resume: {checkpoint} does not exist (start the run without --resume)")
         case = load_case(out / "case.toml")
-        if case_file is not None and load_case(case_file) != case:
-            raise InputError(f"--resume: {case_file} differs from {out / 'case.toml'} of the run being resumed")
+        if case_file is not None and _case_of(case_file) != case:
+            given = "the given case" if isinstance(case_file, Case) else case_file
+            raise InputError(f"--resume: {given} differs from {out / 'case.toml'} of the run being resumed")
         log = RunLog(out / "log.txt", echo)
         sim = CoupledSimulation.from_state(case, load_state(checkpoint), device=device)
         sim.log = log
@@ -71,7 +78,7 @@ def prepare(case_file: Path | None, out: Path, device: str = "cpu", resume: bool
     else:
         if case_file is None:
             raise InputError("run: a case file is needed (or --resume)")
-        case = load_case(case_file)
+        case = _case_of(case_file)
         if averaging_duration is not None:
             case = case.with_updates(numerics={"averaging_duration": averaging_duration})
         if (out / "profiles.nc").exists() or checkpoint.exists():
