@@ -51,7 +51,7 @@ def main(version: bool = typer.Option(False, "--version", callback=_version, is_
 @user_errors
 def validate(case_file: Path = typer.Argument(..., help="Case file (TOML).")):
     """Check a case file and print the resolved case with its derived numbers."""
-    from bedload.case import load_case
+    from bedload.api import load_case
 
     case = load_case(case_file)
     console.print(f"[bold]{case.name}[/bold]: {case.description}")
@@ -86,9 +86,7 @@ def run_command(
                                           help="Stop (with a checkpoint) at this simulated time (s)."),
 ):
     """Run the coupled DEM-fluid (Euler-Lagrange) simulation of a case."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-
-    from bedload.case import load_case
+    from bedload.api import CoupledSimulation, load_case
 
     if device not in ("cpu", "cuda"):
         raise InputError(f"--device: must be cpu or cuda (got {device!r})")
@@ -97,21 +95,13 @@ def run_command(
     if resume:
         load_case(out / "case.toml")
 
-    from bedload.coupling.run import run_case
-
-    columns = [TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[sim]}"),
-               TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn()]
-    with Progress(*columns, console=err_console, transient=False) as bar:
-        task = bar.add_task("run", total=None, sim="")
-
-        def progress(t, t_end, qs_star, theta, phase):
-            bar.update(task, completed=t, total=t_end, description=phase,
-                       sim=f"t = {t:7.2f} / {t_end:.1f} s  Qs* = {qs_star:.3g}  theta = {theta:.3f}")
-
-        sim, written = run_case(case_file, out, device=device, resume=resume, averaging_duration=duration,
-                                until=until, progress=progress, echo=lambda line: bar.console.print(line, markup=False))
-    for name, path in written.items():
-        console.print(f"  {name:<12} {path}")
+    # the same object as bedload.run / bedload.CoupledSimulation: log lines and the bar on stderr
+    sim = CoupledSimulation(case_file, out, device=device, duration=duration, resume=resume, progress=True, log=True)
+    sim.run(until=until)
+    files = sim.files
+    for name in ("timeseries", "profiles"):
+        if name in files:
+            console.print(f"  {name:<12} {files[name]}")
     if sim.phase != "done":
         console.print(f"stopped at t = {sim.time:.2f} s; continue with: bedload run --out {out} --resume")
 

@@ -11,7 +11,8 @@ import xarray as xr
 from bedload.case import case_from_dict
 from bedload.errors import ConvergenceError
 from bedload.laws.rheology import PAPER_BEDLOAD
-from bedload.twophase import solve, sweep, water_depth_for_shields, write_profiles, write_sweep
+from bedload.twophase import solve_steady as solve  # the solver (TwoPhaseSolution); twophase.solve gives a Dataset
+from bedload.twophase import sweep, water_depth_for_shields, write_profiles, write_sweep
 from bedload.twophase.rheology import (
     inertial_from_regularised_friction,
     regularised_friction,

@@ -3,6 +3,10 @@
 See docs/twophase.md. Main entry points::
 
     from bedload.twophase import solve, water_depth_for_shields, sweep, write_sweep, write_profiles
+
+``solve(case, shields=None)`` is the public one (docs/python-api.md): an xarray Dataset, the water depth
+chosen for a target Shields number when one is given; ``solve_steady`` (= ``model.solve``) is the solver
+returning a :class:`TwoPhaseSolution`.
 """
 
 from bedload.twophase.api import (
@@ -16,8 +20,11 @@ from bedload.twophase.api import (
     write_profiles,
     write_sweep,
 )
-from bedload.twophase.model import TwoPhaseSolution, default_cells, domain_height, solve
+from bedload.twophase.model import TwoPhaseSolution, default_cells, domain_height
+from bedload.twophase.model import solve as solve_steady  # the solver itself: a TwoPhaseSolution
 
-__all__ = ["run_command", "solve", "TwoPhaseSolution", "water_depth_for_shields", "sweep", "write_sweep", "write_profiles",
+from bedload.api import twophase_solve as solve  # noqa: E402 - public: a Dataset, optional Shields target
+
+__all__ = ["run_command", "solve", "solve_steady", "TwoPhaseSolution", "water_depth_for_shields", "sweep", "write_sweep", "write_profiles",
            "solution_dataset", "plot_sweep", "parse_shields_range", "reference_data", "default_cells",
            "domain_height"]

@@ -1,0 +1,337 @@
+"""The public Python API (bedload.load_case, run, CoupledSimulation, analyze, fit, run_campaign,
+twophase.solve/sweep): what it returns, that it prints nothing unless asked, its one-line errors, and that the
+CLI is a thin layer over it."""
+
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import bedload
+from bedload.errors import InputError
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO = ROOT / "examples" / "cases" / "demo.toml"
+sys.path.insert(0, str(Path(__file__).resolve().parent / "rheology"))
+
+SMALL = {"name": "small", "channel": {"cell_length": 4, "cell_width": 4, "mobile_layers": 3, "water_depth": 6},
+         "numerics": {"max_spinup_duration": 0.3, "averaging_duration": 0.3, "checkpoint_period": 0.2,
+                      "steady_window": 0.1, "block_duration": 0.1, "sample_period": 0.05}}
+
+
+def assert_labelled(ds: xr.Dataset):
+    for name, var in ds.variables.items():
+        if name in ("i", "j", "component", "particle", "run", "case"):
+            continue
+        assert "units" in var.attrs and "long_name" in var.attrs, name
+    assert "case" in ds.attrs
+
+
+# --- import and cases --------------------------------------------------------------------------------------
+def test_import_is_lazy_and_names_resolve():
+    code = ("import sys, bedload\n"
+            "heavy = [m for m in ('warp', 'xarray', 'pydantic', 'matplotlib') if m in sys.modules]\n"
+            "assert not heavy, heavy\n"
+            "case = bedload.load_case(sys.argv[1])\n"
+            "assert bedload.twophase.solve is not bedload.twophase.solve_steady\n"
+            "assert 'warp' not in sys.modules\n"
+            "missing = [n for n in bedload.__all__ if not hasattr(bedload, n)]\n"
+            "assert not missing, missing\n"
+            "print('ok')\n")
+    result = subprocess.run([sys.executable, "-c", code, str(DEMO)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout == "ok\n" and result.stderr == ""
+
+
+def test_load_case_takes_dotted_overrides_from_a_file_a_dict_or_a_case():
+    case = bedload.load_case(DEMO, **{"channel.water_depth": 12, "particles.diameter": "3 mm"}, numerics__seed=7)
+    assert case.channel.water_depth == 12 and case.d == pytest.approx(0.003) and case.numerics.seed == 7
+    assert case.channel.cell_length == 6                    # the file's value is kept
+    data = {"channel": {"water_depth": 5}}
+    again = bedload.load_case(data, channel={"slope": 0.02})
+    assert (again.channel.water_depth, again.channel.slope) == (5, 0.02)
+    assert data == {"channel": {"water_depth": 5}}          # the caller's dict is not changed
+    copy = bedload.load_case(case, name="other")
+    assert copy.name == "other" and copy.channel == case.channel
+    assert bedload.load_case(case) == case
+
+
+@pytest.mark.parametrize("override, names", [
+    ({"channel.water_depth": -1}, ["channel.water_depth", "allowed (0,"]),
+    ({"channel.depth": 1}, ["unknown key 'channel.depth'", "water_depth"]),
+    ({"chanel.water_depth": 1}, ["unknown key 'chanel'"]),
+    ({"particles.diameter": "3 kg"}, ["particles.diameter", "length"]),
+    ({"fluid.mixing_phi_max": 0.8}, ["fluid.mixing_phi_max", "0.74"]),
+    ({"channel.water_depth.x": 1}, ["channel.water_depth", "not a table"]),
+])
+def test_bad_overrides_get_one_line_naming_the_field(override, names):
+    with pytest.raises(InputError) as caught:
+        bedload.load_case(DEMO, **override)
+    message = str(caught.value)
+    assert "\n" not in message
+    for name in names:
+        assert name in message
+
+
+def test_load_case_errors_are_the_cli_errors(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[channel]\nslope = '3 kg'\n")
+    with pytest.raises(InputError) as caught:
+        bedload.load_case(bad)
+    cli = subprocess.run([sys.executable, "-m", "bedload", "validate", str(bad)], capture_output=True, text=True)
+    assert cli.returncode == 2
+    assert cli.stderr.strip() == f"error: {caught.value}"
+    with pytest.raises(InputError, match="does not exist"):
+        bedload.load_case(tmp_path / "missing.toml")
+    with pytest.raises(InputError, match="expected a case file path"):
+        bedload.load_case(3.0)
+
+
+def test_clear_water_column_has_units():
+    ds = bedload.clear_water(DEMO)
+    assert_labelled(ds)
+    assert float(ds["shields"]) > 0 and ds["vx_f"].values[-1] > ds["vx_f"].values[1] > 0
+    with pytest.raises(InputError, match="cells"):
+        bedload.clear_water(DEMO, cells=2)
+
+
+# --- the Euler-Euler model ---------------------------------------------------------------------------------
+def test_twophase_solve_returns_a_dataset_and_hits_a_shields_target():
+    case = bedload.load_case(ROOT / "examples" / "cases" / "r2d6s2.toml")
+    at_depth = bedload.twophase.solve(case)
+    assert isinstance(at_depth, xr.Dataset) and at_depth["phi"].dims == ("z",)
+    assert_labelled(at_depth)
+    assert float(at_depth["water_depth_d"]) == case.channel.water_depth
+    target = bedload.twophase.solve(case, shields=0.2)
+    assert float(target["shields"]) == pytest.approx(0.2, rel=0.01)
+    assert float(target["shields_target"]) == 0.2 and float(target["qs_star"]) > 0
+    assert float(target["water_depth_d"]) != case.channel.water_depth
+    for bad in (-0.1, 0.0, 7, "a lot"):
+        with pytest.raises(InputError, match="shields"):
+            bedload.twophase.solve(case, shields=bad)
+    sweep = bedload.twophase.sweep(case, [0.1, 0.3])
+    np.testing.assert_allclose(sweep["shields"].values, [0.1, 0.3], rtol=0.01)
+
+
+# --- coupled runs ---------------------------------------------------------------------------------------------
+@pytest.fixture()
+def small_case():
+    return bedload.load_case(SMALL)
+
+
+def test_run_returns_labelled_datasets_and_prints_nothing(small_case, tmp_path, monkeypatch, capfd):
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))      # where out=None runs
+    result = bedload.run(small_case)
+    profiles, timeseries = result
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+    assert isinstance(result, bedload.RunResult) and result.profiles is profiles
+    for name in ("phi", "vx_p", "vx_f", "sigma_kin", "sigma_con", "reynolds_stress", "qs", "qs_star", "shields"):
+        assert name in profiles and name + "_stderr" in profiles
+    assert_labelled(profiles)
+    assert_labelled(timeseries)
+    assert profiles["z"].attrs["units"] == "m" and timeseries["time"].attrs["units"] == "s"
+    periods = timeseries.sizes["time"]
+    assert timeseries["time"].values[-1] == pytest.approx(periods * small_case.numerics.fluid_period)
+    assert profiles.attrs["averaging_duration"] == pytest.approx(0.3)
+    del result, profiles, timeseries
+    assert list(tmp_path.iterdir()) == []                       # the temporary run directory is gone
+
+
+def test_run_in_a_directory_stops_and_resumes(small_case, tmp_path, capfd):
+    out = tmp_path / "run"
+    profiles, timeseries = bedload.run(small_case, out, until=0.2)
+    assert profiles is None and timeseries.sizes["time"] == 20
+    assert {p.name for p in out.iterdir()} >= {"case.toml", "log.txt", "checkpoint.npz", "timeseries.nc"}
+    profiles, timeseries = bedload.run(None, out, resume=True, progress=True, log=True)
+    assert profiles is not None and timeseries.sizes["time"] > 20
+    assert profiles.attrs["averaging_duration"] == pytest.approx(0.3)
+    assert (out / "profiles.nc").is_file()
+    _, err = capfd.readouterr()
+    assert "resumed at t = 0.20 s" in err                       # log=True: the log lines on stderr
+    with pytest.raises(InputError, match="already holds a run"):
+        bedload.run(small_case, out)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(device="gpu"), "device"),
+    (dict(duration=-1), "duration"),
+    (dict(progress="yes"), "progress"),
+    (dict(log="loud"), "log"),
+    (dict(resume=True), "resume"),
+])
+def test_run_refuses_bad_arguments_before_starting(small_case, kwargs, match):
+    with pytest.raises(InputError, match=match):
+        bedload.run(small_case, **kwargs)
+
+
+class Recorder(bedload.Operation):
+    every = 0.05
+
+    def __init__(self):
+        self.times, self.top, self.finished = [], [], 0
+
+    def act(self, sim):
+        grains = sim.particles()
+        mobile = ~grains["fixed"].values
+        self.times.append(sim.time)
+        self.top.append(float(grains["velocity"].values[mobile, 0].mean()))
+
+    def finish(self, sim):
+        self.finished += 1
+
+
+def test_user_operations_fire_on_their_triggers(small_case):
+    seen = []
+    sim = bedload.CoupledSimulation(small_case, progress=lambda t, t_end, q, theta, phase: seen.append(phase))
+    recorder = sim.add(Recorder())
+    calls = []
+    sim.add(lambda s: calls.append(s.period), every=0.1)
+    periodic = []
+    sim.add(lambda s: periodic.append(s.period), trigger=bedload.Periodic(7, phase=3))
+    fluid = sim.fluid()
+    assert fluid["vx_f"].attrs["units"] == "m/s" and fluid["vx_f"].values.max() > 0
+    sim.run(until=0.25)
+    assert recorder.finished == 1 and sim.phase != "done"
+    profiles, timeseries = sim.run()
+    assert recorder.finished == 2 and sim.phase == "done" and profiles is not None
+    last = sim.period
+    assert last == timeseries.sizes["time"] and last >= 35
+    np.testing.assert_allclose(recorder.times, np.arange(1, last // 5 + 1) * 0.05)
+    assert calls == list(range(10, last + 1, 10))
+    assert periodic == list(range(3, last + 1, 7))
+    assert np.all(np.isfinite(recorder.top))
+    assert seen and seen[-1] == "done"
+    grains = sim.particles()
+    assert grains["position"].dims == ("particle", "component") and grains["position"].attrs["units"] == "m"
+    slices = sim.slices()
+    assert slices["phi"].values.max() > 0.3 and slices["z"].attrs["units"] == "m"
+    with pytest.raises(InputError, match="expected an Operation"):
+        sim.add(42)
+    with pytest.raises(InputError, match="either every"):
+        sim.add(Recorder(), every=0.1, trigger=bedload.Periodic(2))
+    with pytest.raises(InputError, match="every"):
+        sim.add(Recorder(), every=-1)
+
+
+# --- analysis and fit ---------------------------------------------------------------------------------------
+def test_analyze_and_fit_take_datasets_results_and_directories(tmp_path):
+    from rh_synthetic import synthetic_profiles
+
+    from bedload.io.atomic import write_netcdf
+
+    runs = []
+    for k, u in enumerate((0.3, 0.6)):
+        ds, _ = synthetic_profiles(u_top=u, shields=0.2 + 0.2 * k)
+        ds.attrs["case_name"] = f"syn{k}"
+        runs.append(ds)
+    analysis = bedload.analyze(runs[0])
+    for name in ("tau_p", "p_p", "mu", "I_dry", "I_turb", "momentum_residual"):
+        assert name in analysis and analysis[name].attrs["units"]
+    from_result = bedload.analyze(bedload.RunResult(runs[0], xr.Dataset()))
+    xr.testing.assert_identical(from_result, analysis)
+    run_dir = tmp_path / "run"
+    write_netcdf(runs[1], run_dir / "profiles.nc")
+    written = bedload.analyze(run_dir, write=True)
+    assert (run_dir / "analysis.nc").is_file() and any((run_dir / "figures").iterdir())
+    xr.testing.assert_allclose(written["mu"], bedload.analyze(runs[1])["mu"])
+    with pytest.raises(InputError, match="write=True needs a run directory"):
+        bedload.analyze(runs[0], write=True)
+    with pytest.raises(InputError, match="not complete"):
+        bedload.analyze(bedload.RunResult(None, xr.Dataset()))
+
+    result = bedload.fit([runs[0], run_dir], range=(1e-3, 10), n_bootstrap=20)
+    assert result["n_runs"] == 2 and result["n_points"] > 50 and "files" not in result
+    for key in ("mu_s", "mu_2", "I0", "phi_max", "b"):
+        assert np.isfinite(result[key]) and len(result[key + "_ci"]) == 2
+    same = bedload.fit([analysis, run_dir], range="1e-3:10", n_bootstrap=20)
+    assert same["mu_s"] == pytest.approx(result["mu_s"])
+    saved = bedload.fit(runs, range=(1e-3, 10), n_bootstrap=20, out=tmp_path / "fit.json")
+    assert (tmp_path / "fit.json").is_file() and Path(saved["files"]["fit"]).is_file()
+    with pytest.raises(InputError, match="dry' or 'turb"):
+        bedload.fit(runs, inertial="wet")
+    with pytest.raises(InputError, match="at least one run"):
+        bedload.fit([])
+
+
+# --- campaigns -------------------------------------------------------------------------------------------------
+def test_run_campaign_refuses_a_bad_campaign_before_writing(tmp_path):
+    out = tmp_path / "campaign"
+    bad = {"name": "bad", "base": {"channel": {"water_depth": -3}}, "product": {"shields": [0.2]}}
+    with pytest.raises(InputError, match="water_depth"):
+        bedload.run_campaign(bad, out)
+    with pytest.raises(InputError, match="either a \\[product\\]"):
+        bedload.run_campaign({"name": "none", "base": {}}, out)
+    assert not out.exists()
+
+
+def test_summary_dataset_has_units():
+    from bedload.api import summary_dataset
+    from bedload.campaign.runner import CampaignSummary
+
+    rows = [{"name": "a", "status": "done", "shields": 0.2, "qs_star": 0.5, "device": "cpu", "error": None},
+            {"name": "b", "status": "failed", "shields": None, "qs_star": None, "device": "cpu", "error": "boom"}]
+    summary = CampaignSummary(Path("summary.csv"), rows, ["name", "status", "shields", "qs_star", "device", "error"])
+    ds = summary_dataset(summary)
+    assert list(ds["run"].values) == ["a", "b"]
+    assert ds["shields"].attrs["units"] == "1" and np.isnan(ds["shields"].values[1])
+    assert list(ds["error"].values) == ["", "boom"] and ds.attrs["done"] == 1 and ds.attrs["failed"] == 1
+
+
+# --- the CLI is a layer over the same functions ----------------------------------------------------------
+def test_cli_run_uses_the_api_and_lists_its_files(small_case, tmp_path):
+    case_file = tmp_path / "small.toml"
+    case_file.write_text(small_case.to_toml())
+    out = tmp_path / "run"
+    result = subprocess.run([sys.executable, "-m", "bedload", "run", str(case_file), "--out", str(out)],
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    listed = "".join(result.stdout.split())                     # rich wraps long paths
+    assert f"profiles{out / 'profiles.nc'}" in listed and f"timeseries{out / 'timeseries.nc'}" in listed
+    assert "building the bed" in result.stderr and "Could not find or load" not in result.stderr
+    finished = bedload.CoupledSimulation(None, out, resume=True, progress=False)
+    assert finished.phase == "done"
+    xr.testing.assert_identical(finished.results().profiles, xr.load_dataset(out / "profiles.nc"))
+
+
+def test_the_api_page_documents_every_public_name_and_is_linked():
+    import inspect
+
+    page = (ROOT / "docs" / "python-api.md").read_text()
+    assert "(docs/python-api.md)" in (ROOT / "README.md").read_text()
+    names = [n for n in bedload.__all__ if n not in ("__version__", "Case", "InputError", "ConvergenceError",
+                                                      "SimulationError", "twophase")]
+    for name in names:
+        assert f"### `bedload.{name}" in page, name
+        first = inspect.getdoc(getattr(bedload, name)).splitlines()[0]
+        assert first in page, f"{name}: docstring and docs/python-api.md differ"
+    for name in ("solve", "sweep"):
+        assert inspect.getdoc(getattr(bedload.twophase, name)).splitlines()[0] in page
+
+
+def test_the_bar_shows_in_a_terminal_only(monkeypatch):
+    import types
+
+    from bedload import api
+
+    class Stream:
+        def __init__(self, tty):
+            self.tty = tty
+
+        def isatty(self):
+            return self.tty
+
+    monkeypatch.setenv("TERM", "xterm")
+    monkeypatch.setattr(sys, "stderr", Stream(False))
+    assert not api._interactive_terminal()                      # a pipe, a file, pytest
+    monkeypatch.setattr(sys, "stderr", Stream(True))
+    monkeypatch.delitem(sys.modules, "ipykernel", raising=False)
+    assert api._interactive_terminal()                          # a terminal
+    ZMQInteractiveShell = type("ZMQInteractiveShell", (), {})
+    monkeypatch.setitem(sys.modules, "ipykernel", types.ModuleType("ipykernel"))
+    monkeypatch.setitem(sys.modules, "IPython", types.SimpleNamespace(get_ipython=ZMQInteractiveShell))
+    assert not api._interactive_terminal()                      # a Jupyter notebook
