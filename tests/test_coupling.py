@@ -110,10 +110,9 @@ def test_fluid_receives_exactly_the_drag_the_grains_felt():
     assert not np.array_equal(u_old, sim.fluid.u)
 
 
-def test_device_reaction_matches_the_host_spreading():
-    """The kernel's node sums of drag, spread with C^T, equal the per-grain laws evaluated on the host in
-    the felt velocity C u."""
-    from bedload.coupling.averaging import hat_sums, lump_into_fluid
+def test_device_reaction_matches_the_host_hat_spreading():
+    """The kernel's node sums of drag and coefficient equal hat_density of the per-grain laws."""
+    from bedload.coupling.averaging import hat_density
 
     case = small_case()
     sim = CoupledSimulation.create(case, log=lambda line: None)
@@ -126,68 +125,54 @@ def test_device_reaction_matches_the_host_spreading():
     pos = sim.system.positions.numpy()
     vel = sim.system.velocities.numpy()
     f = case.fluid
-    u = np.interp(pos[:, 2], sim.fluid.z, sim.felt_velocity())
+    u = np.interp(pos[:, 2], sim.fluid.z, sim.fluid.u)
     phi = np.interp(pos[:, 2], sim.fluid.z, sim._phi_nodes)
     drag = laws.drag_force(np.column_stack([u, 0 * u, 0 * u]) - vel, case.d, f.density, f.viscosity, phi,
                            case.drag_law)[:, 0]
-    expected = lump_into_fluid(sim._sphere_average.T @ hat_sums(sim.fluid.z, pos[:, 2], drag), sim.fluid.z,
-                               sim.grid.area)
+    expected = hat_density(sim.fluid.z, pos[:, 2], drag, sim.grid.area)
     sim._steps_accumulated = 1
     got, _ = sim.take_drag_averages()
     assert got == pytest.approx(expected, rel=1e-10, abs=1e-12 * np.abs(expected).max())
 
 
-def test_sphere_average_of_linear_and_quadratic_profiles():
-    """C u is the average over a sphere: u itself for a linear profile, u + R^2 u''/10 for a quadratic one
-    (the cross-section weight 3 (R^2 - s^2)/(4 R^3) has second moment R^2/5), and its rows sum to 1."""
-    from bedload.coupling.averaging import sphere_average_operator
-
-    z = np.linspace(0.0, 0.1, 201)
-    r = 0.003
-    c = sphere_average_operator(z, r)
-    assert np.asarray(c.sum(axis=1)).ravel() == pytest.approx(np.ones(z.size), rel=1e-12)
-    inside = (z > r + 1e-3) & (z < z[-1] - r - 1e-3)
-    assert (c @ (3.0 * z + 1.0))[inside] == pytest.approx((3.0 * z + 1.0)[inside], rel=1e-10)
-    quad = (c @ z**2)[inside]
-    dz = z[1] - z[0]
-    # the piecewise-linear interpolant of z^2 adds ~dz^2/6 to an average of it; a weight uniform in z would
-    # give R^2/3 instead of R^2/5
-    assert quad - z[inside] ** 2 == pytest.approx(np.full(quad.size, r**2 / 5.0 + dz**2 / 6.0), rel=0.02)
-
-
 def test_coupling_operator_is_dissipative():
-    """The exchange operator the fluid sees, M = C^T N^T K N C (sphere average, hat functions at the
-    centres), is symmetric positive semi-definite, and its row sums (the implicit beta) dominate it: every
-    mode of the fluid-grain slip is damped. The operator of bedload 0.1 (u sampled at the centre, the
-    reaction spread over the grain's volume) has negative eigenvalues."""
-    from bedload.coarse import force_density
-    from bedload.coupling.averaging import hat_sums, sphere_average_operator
+    """The exchange operator the fluid sees, M = N^T K N (hat functions), is symmetric positive
+    semi-definite, and lumping it on the diagonal (the implicit beta) dominates it: every mode of the
+    fluid-grain slip is damped. The volume-spread reaction it replaced has negative eigenvalues."""
+    from bedload.coupling.averaging import hat_density
 
     rng = np.random.default_rng(4)
     z_nodes = np.linspace(0.0, 0.1, 101)
+    dz = z_nodes[1]
     zp = rng.uniform(0.0, 0.06, 3000)
     k = rng.uniform(0.5, 1.5, zp.size)
     n = z_nodes.size
-    c = sphere_average_operator(z_nodes, 0.003).toarray()
     m = np.zeros((n, n))
     for i in range(n):
-        felt = np.interp(zp, z_nodes, c[:, i])                   # u = e_i, felt at the centres
-        m[:, i] = c.T @ hat_sums(z_nodes, zp, k * felt)           # force on each node (N)
-    inner = m[1:, 1:]                                             # node 0 is the no-slip node
-    scale = np.abs(inner).max()
-    assert np.allclose(inner, inner.T, rtol=1e-12, atol=1e-12 * scale)
-    assert np.linalg.eigvalsh(0.5 * (inner + inner.T)).min() > -1e-9 * scale
-    lumped = np.diag(m.sum(axis=1))[1:, 1:] - inner
-    assert np.linalg.eigvalsh(0.5 * (lumped + lumped.T)).min() > -1e-9 * scale
+        e = np.zeros(n)
+        e[i] = 1.0
+        m[:, i] = hat_density(z_nodes, zp, k * np.interp(zp, z_nodes, e), 1.0)   # D_j for u = e_i
+    w = np.diag(np.where(np.arange(n) == 0, 0.0, dz))
+    w[-1, -1] = dz / 2
+    weighted = w @ m                                          # sum_j D_j w_j: symmetric form
+    inner = weighted[1:, 1:]
+    assert np.allclose(inner, inner.T, rtol=1e-12, atol=1e-12 * np.abs(inner).max())
+    assert np.linalg.eigvalsh(0.5 * (inner + inner.T)).min() > -1e-9 * np.abs(inner).max()
+    lumped = np.diag(inner.sum(axis=1)) - inner
+    assert np.linalg.eigvalsh(0.5 * (lumped + lumped.T)).min() > -1e-9 * np.abs(inner).max()
+    # the old operator: u sampled at the centre, reaction spread over the sphere's volume (d = 6 mm)
     grid = SliceGrid.from_bounds(0.0, 0.1, 0.0002, 0.06, 0.06)
     transfer = ProfileTransfer(grid, z_nodes)
     weights = sliced_volumes(grid, zp, np.full(zp.size, 0.003))
+    from bedload.coarse import force_density
+
     old = np.zeros((n, n))
     for i in range(n):
         e = np.zeros(n)
         e[i] = 1.0
-        old[:, i] = transfer.density(force_density(weights, k * np.interp(zp, z_nodes, e))) * transfer.widths
-    sym_old = 0.5 * (old + old.T)[1:, 1:]
+        old[:, i] = transfer.density(force_density(weights, k * np.interp(zp, z_nodes, e)))
+    sym_old = w @ old
+    sym_old = 0.5 * (sym_old + sym_old.T)[1:, 1:]
     assert np.linalg.eigvalsh(sym_old).min() < -0.02 * np.linalg.eigvalsh(sym_old).max()
 
 

@@ -76,49 +76,18 @@ def lump_into_fluid(node_sums: np.ndarray, z_nodes: np.ndarray, area: float) -> 
     return out
 
 
-def hat_sums(z_nodes: np.ndarray, z, values) -> np.ndarray:
-    """Per-grain ``values`` summed on the uniform fluid nodes with the hat functions at the grain centres
-    ``z`` (m): the host twin of the sums the fluid-force kernel accumulates. Grains outside [0, h] go to the
-    end nodes, as the kernel's clamped interpolation samples them there."""
+def hat_density(z_nodes: np.ndarray, z, values, area: float) -> np.ndarray:
+    """Nodal density of per-grain ``values`` spread with the hat functions of the uniform fluid nodes at the
+    grain centres ``z`` (m): the host twin of the reaction accumulated by the fluid-force kernel. Grains
+    outside [0, h] go to the end nodes, as the kernel's clamped interpolation samples them there."""
     z_nodes = np.asarray(z_nodes, dtype=float)
     dz = z_nodes[1] - z_nodes[0]
     s = np.clip(np.asarray(z, dtype=float) / dz, 0.0, z_nodes.size - 1)
     j = np.minimum(s.astype(np.int64), z_nodes.size - 2)
     t = s - j
     v = np.asarray(values, dtype=float)
-    return np.bincount(j, (1.0 - t) * v, minlength=z_nodes.size) + np.bincount(j + 1, t * v, minlength=z_nodes.size)
-
-
-def hat_density(z_nodes: np.ndarray, z, values, area: float) -> np.ndarray:
-    """Nodal density (per m^3) of :func:`hat_sums`, node 0 lumped into node 1."""
-    return lump_into_fluid(hat_sums(z_nodes, z, values), z_nodes, area)
-
-
-def sphere_average_operator(z_nodes: np.ndarray, radius: float, points: int = 2001) -> sparse.csr_matrix:
-    """The volume average over a sphere of a nodal profile, as a matrix C (n_nodes x n_nodes):
-    (C u)_i = integral w(s) u(z_i + s) ds with the sphere's cross-section weight
-    w(s) = 3 (R^2 - s^2) / (4 R^3) on |s| < R, exact for the piecewise-linear u of the nodes (quadrature of
-    ``points`` points). Below z = 0 the fluid is at rest with the no-slip node and above the free surface it
-    keeps its surface value, so every row sums to 1 and C^T conserves the sum of what it spreads.
-    """
-    z_nodes = np.asarray(z_nodes, dtype=float)
-    n = z_nodes.size
-    s = np.linspace(-radius, radius, points)
-    weight = 3.0 * (radius * radius - s * s) / (4.0 * radius**3)
-    weight *= np.concatenate(([0.5], np.ones(points - 2), [0.5])) * (s[1] - s[0])   # trapezoid
-    weight /= weight.sum()
-    dz = z_nodes[1] - z_nodes[0]
-    rows, cols, vals = [], [], []
-    for i in range(n):
-        q = np.clip((z_nodes[i] + s) / dz, 0.0, n - 1)
-        j = np.minimum(q.astype(np.int64), n - 2)
-        t = q - j
-        row = np.bincount(j, weight * (1.0 - t), minlength=n) + np.bincount(j + 1, weight * t, minlength=n)
-        nz = np.flatnonzero(row)
-        rows.extend([i] * nz.size)
-        cols.extend(nz)
-        vals.extend(row[nz])
-    return sparse.csr_matrix((vals, (rows, cols)), shape=(n, n))
+    sums = np.bincount(j, (1.0 - t) * v, minlength=z_nodes.size) + np.bincount(j + 1, t * v, minlength=z_nodes.size)
+    return lump_into_fluid(sums, z_nodes, area)
 
 
 def particle_profiles(grid: SliceGrid, z, radii, velocities):

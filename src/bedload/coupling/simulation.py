@@ -25,8 +25,7 @@ import numpy as np
 
 from bedload.case import Case
 from bedload.coarse import SliceGrid
-from bedload.coupling.averaging import (ProfileTransfer, hat_sums, lump_into_fluid, particle_profiles,
-                                        sphere_average_operator)
+from bedload.coupling.averaging import ProfileTransfer, hat_density, lump_into_fluid, particle_profiles
 from bedload.coupling.fluid_forces import FLUID_FORCE_KERNELS
 from bedload.coupling.schedule import Operation
 from bedload.errors import InputError
@@ -117,12 +116,12 @@ class CoupledSimulation:
         self._phi_nodes = phi
         k = None
         for _ in range(60):
-            u_p = self.fluid.interpolate(pos[:, 2], self.felt_velocity())
+            u_p = self.fluid.interpolate(pos[:, 2])
             phi_p = self.fluid.interpolate(pos[:, 2], phi)
             k_new = 0.5 * f.density * math.pi * self.case.d**2 / 4 * drag_speed_product(np.abs(u_p), self.case.d,
                                                                                        f.viscosity, phi_p, law)
             k = k_new if k is None else 0.5 * (k + k_new)     # under-relaxed: the plain iteration oscillates
-            beta = lump_into_fluid(self._sphere_average.T @ hat_sums(z, pos[:, 2], k), z, self.grid.area)
+            beta = hat_density(z, pos[:, 2], k, self.grid.area)
             u_before = self.fluid.u.copy()
             self.fluid.steady(phi=phi, beta=beta, vp=0.0)
             change = np.max(np.abs(self.fluid.u - u_before)) / max(np.max(np.abs(self.fluid.u)), 1e-12)
@@ -143,8 +142,7 @@ class CoupledSimulation:
         self._node_coefficient = wp.zeros(self.fluid.z.size, dtype=self._real, device=self.device)
         self._steps_accumulated = 0
         self._phi_nodes = getattr(self, "_phi_nodes", np.zeros(self.fluid.z.size))
-        self._sphere_average = sphere_average_operator(self.fluid.z, 0.5 * self.case.d)
-        self._u_dev = wp.array(self.felt_velocity(), dtype=self._real, device=self.device)
+        self._u_dev = wp.array(self.fluid.u, dtype=self._real, device=self.device)
         self._phi_dev = wp.array(self._phi_nodes, dtype=self._real, device=self.device)
         f = self.case.fluid
         law = self.case.drag_law
@@ -164,14 +162,8 @@ class CoupledSimulation:
                               system.external_force, self._node_drag, self._node_coefficient])
         s.add_force_hook(hook)
 
-    def felt_velocity(self, u: np.ndarray | None = None) -> np.ndarray:
-        """The fluid velocity a grain feels, on the fluid nodes (m/s): u averaged over a sphere of the grain's
-        size centred at each node, C u (see :func:`sphere_average_operator`). The grains interpolate it at their
-        centres; for a linear profile it is u itself."""
-        return self._sphere_average @ (self.fluid.u if u is None else u)
-
     def _upload_fluid(self):
-        self._u_dev.assign(wp.array(self.felt_velocity(), dtype=self._real, device=self.device))
+        self._u_dev.assign(wp.array(self.fluid.u, dtype=self._real, device=self.device))
         self._phi_dev.assign(wp.array(self._phi_nodes, dtype=self._real, device=self.device))
 
     def take_drag_averages(self) -> tuple[np.ndarray, np.ndarray]:
@@ -180,9 +172,8 @@ class CoupledSimulation:
         control volume, so that sum_j D_j w_j A is the mean streamwise drag the grains felt (N)."""
         steps = max(self._steps_accumulated, 1)
         z, area = self.fluid.z, self.grid.area
-        spread = self._sphere_average.T
-        drag = lump_into_fluid(spread @ (self._node_drag.numpy().astype(float) / steps), z, area)
-        beta = lump_into_fluid(spread @ (self._node_coefficient.numpy().astype(float) / steps), z, area)
+        drag = lump_into_fluid(self._node_drag.numpy().astype(float) / steps, z, area)
+        beta = lump_into_fluid(self._node_coefficient.numpy().astype(float) / steps, z, area)
         self._node_drag.zero_()
         self._node_coefficient.zero_()
         self._steps_accumulated = 0
@@ -230,7 +221,7 @@ class CoupledSimulation:
         pos, vel, radii = self._particle_arrays()
         weights, prof = particle_profiles(self.grid, pos[:, 2], radii, vel)
         return {"weights": weights, "positions": pos, "velocities": vel, "radii": radii, "phi": prof["phi"],
-                "v": prof["v"], "fluid_felt": (self.felt_velocity(), self._phi_nodes.copy())}
+                "v": prof["v"], "fluid_felt": (self.fluid.u.copy(), self._phi_nodes.copy())}
 
     def external_forces(self, positions, velocities, masses, fluid_felt) -> np.ndarray:
         """Gravity + buoyancy + drag (N, shape (M, 3)) on grains in the fluid profile ``fluid_felt`` (u and phi
