@@ -67,6 +67,19 @@ def test_dilute_slices_are_masked(synthetic):
     assert np.isfinite(out["tau_p"].values).all()  # stresses themselves are kept (the balance uses them)
 
 
+def test_slices_inside_the_fixed_rough_bottom_are_masked(synthetic):
+    """The overlapping fixed spheres (phi up to ~0.8) carry no rheology: mu and I are NaN below the top of
+    the rough bottom (z_r + 0.6 d), and finite just above it."""
+    case, _, truth, out = synthetic
+    z = truth["z"]
+    rough_top = case.rough_bottom_level + 0.6 * case.d
+    below = z < rough_top
+    assert below.sum() > 5
+    for name in ("mu", "I_dry", "I_turb"):
+        assert np.isnan(out[name].values[below]).all(), name
+        assert np.isfinite(out[name].values[(z > rough_top) & interior(truth)]).all(), name
+
+
 def test_upper_integral_of_a_linear_profile():
     dz, top = 0.1, 1.0
     z = (np.arange(12) + 0.5) * dz  # two slices above top

@@ -288,7 +288,10 @@ def analyze_profiles(profiles: xr.Dataset, case: Case | None = None, *, phi_min:
 
     gamma, gamma_se = shear_rate_profile(z, profiles["vx_p"].values, _se_or_nan(profiles, "vx_p", shape),
                                          window=shear_window * d)
-    valid = (phi >= phi_min) & (p > 0) & np.isfinite(p)
+    rough_top = case.rough_bottom_level + 0.6 * d
+    # inside the fixed rough bottom the slices hold overlapping fixed spheres (phi up to ~0.8) and the
+    # stresses end on them: no rheology there
+    valid = (phi >= phi_min) & (p > 0) & np.isfinite(p) & (z >= rough_top)
     nan = np.where(valid, 1.0, np.nan)
 
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -321,7 +324,6 @@ def analyze_profiles(profiles: xr.Dataset, case: Case | None = None, *, phi_min:
     residual_se = np.hypot(stress_sum_se, slope_se)
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.where(slope_term > 0, residual / slope_term, np.nan)
-    rough_top = case.rough_bottom_level + 0.6 * d
     rel = np.where(z >= rough_top, rel, np.nan)
     summary = balance_summary(z, phi, residual, slope_term, d, h, rough_top)
 
