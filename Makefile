@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-fast install bench clean
+.PHONY: demo test test-fast install bench clean paper
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -27,6 +27,25 @@ test-fast: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/bedload bench
+
+# The paper's results from our own runs (issue 13): both small campaigns (resumable: run it again to go on),
+# their reports, the data tables and the fit under docs/validation/. Cost: docs/campaigns.md.
+PAPER_WORKERS ?= 2
+REAL  := out/paper_realistic_small
+TAB2  := out/paper_table2_small
+VALID := docs/validation
+paper: $(STAMP)
+	$(BIN)/bedload campaign examples/campaigns/paper_realistic_small.toml --out $(REAL) --workers $(PAPER_WORKERS)
+	$(BIN)/bedload campaign examples/campaigns/paper_table2_small.toml --out $(TAB2) --workers $(PAPER_WORKERS)
+	$(BIN)/bedload report $(REAL)
+	$(BIN)/bedload report $(TAB2)
+	$(BIN)/python -m bedload.campaign.tables $(REAL) $(VALID)/realistic_series.csv
+	$(BIN)/python -m bedload.campaign.tables $(TAB2) $(VALID)/table2_small.csv --s-minus-1
+	$(BIN)/bedload fit $$(dirname $(REAL)/runs/*/profiles.nc) --out $(VALID)/realistic_fit.json --phi-max 0.61
+	for f in qs_theta mu_phi_Idry mu_phi_Iturb; do cp $(REAL)/report/figures/$$f.png $(VALID)/paper_realistic_small_$$f.png; done
+	for f in mu_phi_Idry mu_phi_Iturb; do cp $(TAB2)/report/figures/$$f.png $(VALID)/paper_table2_small_$$f.png; done
+	cp $(TAB2)/report/figures/representative/profiles_rheology.png $(VALID)/paper_r2d6s2_profiles.png
+	cp $(TAB2)/report/figures/representative/momentum_balance.png $(VALID)/paper_r2d6s2_momentum_balance.png
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

@@ -39,9 +39,12 @@ def read_csv(path):
 
 @pytest.fixture(scope="module")
 def smoke_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("campaign") / "smoke"
+    root = tmp_path_factory.mktemp("campaign")
+    out = root / "smoke"
+    smoke = root / "smoke.toml"             # the smoke campaign without the depth correction (that has its own
+    smoke.write_text(SMOKE.read_text() + "\n[execution]\ndepth_correction = false\n")   # tests): half the time
     seen = []
-    summary = run_campaign(SMOKE, out, workers=2, progress=lambda done, total, row: seen.append((done, total, row)))
+    summary = run_campaign(smoke, out, workers=2, progress=lambda done, total, row: seen.append((done, total, row)))
     return out, summary, seen
 
 
@@ -264,3 +267,76 @@ def test_cost_model_estimates_the_realistic_campaign(smoke_dir):
     assert len(estimate["runs"]) == 30
     assert estimate["wall_s"] >= estimate["core_seconds"] / 2 * (1 - 1e-12)  # two workers at best halve it
     assert all(r["particles"] > 12000 for r in estimate["runs"])
+
+
+def test_report_does_not_import_the_campaign_package_and_gets_the_cost_handed_in(smoke_dir):
+    source = (ROOT / "src" / "bedload" / "plots" / "report.py").read_text()
+    import re
+
+    assert not re.search(r"^\s*(from|import)\s+bedload\.campaign|from bedload import campaign", source, re.M)
+    out, summary, _ = smoke_dir
+    cost = json.loads((out / "cost.json").read_text())           # written by run_campaign (campaign side)
+    assert cost["model"]["c_particle_step"] > 0 and cost["estimate"]["core_seconds"] > 0
+    assert len(cost["estimate"]["runs"]) == 4
+    page = (out / "report" / "index.html").read_text() if (out / "report" / "index.html").is_file() else ""
+    from bedload.plots.report import build_report
+
+    page = build_report(out, n_bootstrap=5, ee_points=3, cost={**cost, "measured": {"runs": 4, "core_hours": 123.0}}
+                        ).read_text()
+    assert "123 core-hours" in page                                # the record handed in is the one shown
+    # the paper's claims beside the figures, with this campaign's numbers
+    assert page.count("class='claim'") == 4 and "I0 = 0.69" in page and "θc ≈ 0.04" in page
+    assert "collapse of μ" in page and "I_turb" in page and "Qs* / MPM" in page
+    collapse = json.loads((out / "report" / "collapse.json").read_text())
+    assert set(collapse) >= {"dry", "turb", "better", "s_minus_one"} and collapse["s_minus_one"] == [1.5]
+
+
+def test_paper_tables_from_a_synthetic_campaign_directory(tmp_path):
+    import xarray as xr
+
+    from bedload.campaign.tables import COLUMNS, main, write_campaign_table
+
+    camp = tmp_path / "camp"
+    (camp / "runs" / "a").mkdir(parents=True)
+    xr.Dataset(attrs={"averaging_duration": 9.9}).to_netcdf(camp / "runs" / "a" / "profiles.nc", engine="h5netcdf")
+    header = "name,status,s_minus_one,cell_length,cell_width,averaging_duration_set,shields,shields_stderr,qs_star,qs_star_stderr\n"
+    (camp / "summary.csv").write_text(header + "a,done,1.5,10,10,10,0.21,0.004,0.9,0.05\n"
+                                      "b,done,0.375,10,20,10,0.44,0.01,3.1,0.2\nc,failed,1.5,10,10,10,,,,\n")
+    path = write_campaign_table(camp, tmp_path / "docs" / "t.csv", s_minus_1=True)
+    rows = list(csv.DictReader(open(path)))
+    assert list(rows[0]) == COLUMNS + ["s_minus_1"]
+    assert [r["run"] for r in rows] == ["a", "b"]                        # finished runs only
+    assert rows[0] == {"run": "a", "theta": "0.21", "theta_stderr": "0.004", "qs_star": "0.9",
+                       "qs_star_stderr": "0.05", "cell_d": "10", "averaging_s": "9.9", "s_minus_1": "1.5"}
+    assert rows[1]["cell_d"] == "10x20" and rows[1]["averaging_s"] == "10"   # set value without profiles.nc
+    assert main([str(camp), str(tmp_path / "r.csv")]) == 0
+    assert list(csv.DictReader(open(tmp_path / "r.csv")))[0].keys() == set(COLUMNS)
+    assert main([str(tmp_path / "nowhere"), str(tmp_path / "x.csv")]) == 2
+    with pytest.raises(InputError, match="must be a .csv"):
+        write_campaign_table(camp, tmp_path / "x.txt")
+    assert not (tmp_path / "x.txt").exists() and not (tmp_path / "x.csv").exists()
+
+
+def test_report_renders_offline_in_headless_chromium(smoke_dir, tmp_path):
+    from bedload.plots.browser import check_report, external_urls, find_chromium
+
+    assert external_urls("<img src='https://x.org/a.png'><a href=\"//cdn.x/y\">") == ["https://x.org/a.png", "//cdn.x/y"]
+    if find_chromium() is None:
+        pytest.skip("chromium is not installed (Debian: apt-get install --no-install-recommends chromium)")
+    out, _, _ = smoke_dir
+    index = out / "report" / "index.html"
+    if not index.is_file():
+        index = report_command(out)
+    result = check_report(index, tmp_path / "shots")
+    page = index.read_text()
+    assert result["external"] == []                                      # works offline
+    assert result["probe_ran"] and result["images"] == page.count("<img") >= 8
+    assert result["rendered"] == result["images"]                       # every figure decoded and laid out
+    sections = page.count("<section id=")
+    assert len(result["screenshots"]) == 1 + sections >= 8
+    from PIL import Image
+
+    for shot in result["screenshots"]:
+        pixels = Image.open(shot).convert("L")
+        lo, hi = pixels.getextrema()
+        assert hi - lo > 100, f"{shot.name} is blank"                    # something is drawn

@@ -52,15 +52,19 @@ def campaign_command(campaign_file: Path, out: Path, scheduler: str | None = Non
 
 
 def report_command(campaign_dir: Path, echo: Callable[[str], None] | None = None) -> Path:
-    """Build ``DIR/report/index.html``; returns its path."""
+    """Build ``DIR/report/index.html``; returns its path. The cost model is fitted here, on the campaign
+    side, written to ``DIR/cost.json`` and handed to the report."""
     from bedload.plots.report import build_report
+
+    from .cost import write_campaign_cost
 
     campaign_dir = Path(campaign_dir)
     if not campaign_dir.is_dir():
         raise InputError(f"report: campaign directory '{campaign_dir}' does not exist")
     if not (campaign_dir / "summary.csv").is_file():
         raise InputError(f"report: {campaign_dir} has no summary.csv (not written by `bedload campaign`)")
-    path = build_report(campaign_dir, echo=echo)
+    cost = write_campaign_cost(campaign_dir)
+    path = build_report(campaign_dir, echo=echo, cost=cost)
     if echo:
         echo(f"report: {path}")
     return path

@@ -110,4 +110,63 @@ def estimate_campaign_cost(campaign, model: CostModel, workers: int = 1) -> dict
             "wall_s": schedule_longest_first(costs, workers), "model": model}
 
 
-__all__ = ["CostModel", "fit_cost_model", "estimate_campaign_cost", "run_size", "schedule_longest_first"]
+def cost_record(rows, campaign=None, workers: int | None = None) -> dict:
+    """A JSON-ready record of the cost of a campaign for the report: the model fitted on the finished
+    ``rows`` (summary rows), what the tasks measured, and the estimate of ``campaign`` (all its runs, one
+    attempt each) on ``workers`` (default: os.cpu_count()) single-core workers. Raises ValueError when no
+    row is usable."""
+    import os
+
+    model = fit_cost_model(rows)
+    done = [r for r in rows if str(r.get("status")) == "done"]
+    task_s = 0.0
+    for r in done:
+        try:
+            task_s += float(r.get("wall_time_s") or 0.0)
+        except (TypeError, ValueError):
+            pass
+    record = {"model": {"c_step": model.c_step, "c_particle_step": model.c_particle_step, "runs": model.runs,
+                        "upper_bound": model.upper_bound, "n_range": list(model.n_range),
+                        "particle_steps_per_second": model.particle_steps_per_second},
+              "measured": {"runs": len(done), "core_hours": task_s / 3600.0}}
+    if campaign is not None:
+        est = estimate_campaign_cost(campaign, model, workers or os.cpu_count() or 1)
+        record["estimate"] = {"core_seconds": est["core_seconds"], "wall_s": est["wall_s"],
+                              "workers": est["workers"],
+                              "runs": [{k: r[k] for k in ("name", "particles", "steps", "wall_s")} for r in est["runs"]]}
+    return record
+
+
+def write_campaign_cost(campaign_dir, workers: int | None = None) -> dict | None:
+    """Fit the cost model on ``DIR/summary.csv``, estimate the campaign of ``DIR/campaign.toml`` with it and
+    write ``DIR/cost.json`` (atomic); returns the record, or None when no finished run has a measured cost
+    (then nothing is written). The report reads this file: the campaign side owns the cost model."""
+    import csv
+    import json
+    from pathlib import Path
+
+    from bedload.io.atomic import write_text
+
+    campaign_dir = Path(campaign_dir)
+    try:
+        with open(campaign_dir / "summary.csv", newline="") as handle:
+            rows = list(csv.DictReader(handle))
+    except OSError:
+        return None
+    campaign = None
+    try:
+        from .spec import load_campaign
+
+        campaign = load_campaign(campaign_dir / "campaign.toml")
+    except Exception:  # a copied campaign file whose base case is a relative path: no estimate
+        campaign = None
+    try:
+        record = cost_record(rows, campaign, workers)
+    except ValueError:
+        return None
+    write_text(campaign_dir / "cost.json", json.dumps(record, indent=2, default=float) + "\n")
+    return record
+
+
+__all__ = ["CostModel", "fit_cost_model", "estimate_campaign_cost", "run_size", "schedule_longest_first",
+           "cost_record", "write_campaign_cost"]

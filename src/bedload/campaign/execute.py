@@ -1,6 +1,15 @@
 """One campaign run as a Dask task: choose the water depth (EE model) for a Shields target, run or resume
 the coupled simulation in ``DIR/runs/<name>/``, and return the run's summary row.
 
+**Shields targets that are met.** The EL run reaches its own Shields number, which differs from the EE
+model's by some per cent to tens of per cent. When a run with a target misses it by more than the
+campaign's ``shields_tolerance`` (default 5 %, relative), its water depth above the bed is corrected once
+from what it reached, h_2 = h_1 theta_target / theta_1 (theta scales with the depth-slope product; the
+factor is kept in [1/3, 3]), and the run is made again from a fresh bed at that depth. The first attempt
+is kept in ``RUN/attempt1/``; ``RUN/target.json`` and the summary row record ``shields_first``,
+``water_depth_d_first`` and ``depth_corrected``. A second miss is reported, not corrected again. The
+correction is crash-safe: ``RUN/correction.json`` is written before anything moves and redone on restart.
+
 The task never raises for a failed run: it returns a row with ``status = "failed"`` and the error on one
 line, so one bad run does not stop the others. A worker killed mid-run loses nothing but the time since the
 run's last checkpoint: the task (retried by Dask, or submitted again when the campaign is restarted) finds
@@ -34,13 +43,46 @@ def _read_json(path: Path) -> dict:
         return {}
 
 
+CORRECTION_FACTOR_RANGE = (1.0 / 3.0, 3.0)
+FIRST_ATTEMPT = "attempt1"
+
+
+def shields_miss(reached: float, target: float | None) -> float:
+    """Relative miss |theta_reached / theta_target - 1| (NaN without a target or a finite reached value)."""
+    if target is None or not (isinstance(reached, (int, float)) and math.isfinite(reached) and reached > 0):
+        return math.nan
+    return abs(reached / float(target) - 1.0)
+
+
+def needs_correction(spec: dict[str, Any], row: dict[str, Any], target_info: dict[str, Any]) -> bool:
+    """Whether a finished run's water depth is to be corrected: it has a target, correction is on
+    (``spec["shields_tolerance"]`` not None), it has not been corrected yet, and it misses by more."""
+    tol = spec.get("shields_tolerance")
+    if tol is None or spec.get("shields_target") is None or target_info.get("depth_corrected"):
+        return False
+    miss = shields_miss(row.get("shields", math.nan), spec["shields_target"])
+    return math.isfinite(miss) and miss > float(tol)
+
+
+def corrected_depth(depth_d: float, reached: float, target: float) -> tuple[float, float]:
+    """(new water depth in d, factor): h_2 = h_1 * target / reached, the factor clipped to
+    :data:`CORRECTION_FACTOR_RANGE` (theta is roughly proportional to the water depth above the bed)."""
+    lo, hi = CORRECTION_FACTOR_RANGE
+    factor = min(max(float(target) / float(reached), lo), hi)
+    return float(depth_d) * factor, factor
+
+
 def read_run_row(out_dir: Path, spec: dict[str, Any]) -> dict[str, Any]:
-    """The summary row of a run from what is on disk (profiles.nc, target.json, status.json)."""
+    """The summary row of a run from what is on disk (profiles.nc, target.json, status.json).
+
+    A finished run that still needs its one depth correction (:func:`needs_correction`) is ``pending``."""
     rdir = run_dir(out_dir, spec["name"])
     row: dict[str, Any] = {"name": spec["name"], "status": STATUS_PENDING,
                            "shields_target": spec.get("shields_target")}
     target = _read_json(rdir / "target.json")
-    row.update({k: target[k] for k in ("water_depth_d", "ee_shields", "ee_qs_star") if k in target})
+    row.update({k: target[k] for k in ("water_depth_d", "ee_shields", "ee_qs_star", "shields_first",
+                                       "water_depth_d_first") if k in target})
+    row["depth_corrected"] = "true" if target.get("depth_corrected") else "false"
     status = _read_json(rdir / "status.json")
     profiles = rdir / "profiles.nc"
     if profiles.is_file():
@@ -65,6 +107,16 @@ def read_run_row(out_dir: Path, spec: dict[str, Any]) -> dict[str, Any]:
                     "worker"):
             if key in status:
                 row[key] = status[key]
+        first = _read_json(rdir / FIRST_ATTEMPT / "status.json")
+        if "wall_time_s" in first and "wall_time_s" in row:      # the task's cost includes the first attempt
+            row["wall_time_s"] = float(row["wall_time_s"]) + float(first["wall_time_s"])
+        if not target.get("depth_corrected"):
+            row.setdefault("shields_first", row["shields"])
+            row.setdefault("water_depth_d_first", row.get("water_depth_d"))
+        if needs_correction(spec, row, target):
+            row["status"] = STATUS_PENDING
+            row["error"] = (f"theta {row['shields']:.4g} misses the target {spec['shields_target']:g} by more than "
+                            f"{100 * float(spec['shields_tolerance']):g} %: water depth to be corrected")
         return row
     if status.get("status") == STATUS_FAILED:
         row.update(status=STATUS_FAILED, error=status.get("error", ""))
@@ -131,18 +183,67 @@ def prepare_case(spec: dict[str, Any], rdir: Path, rtol: float) -> Path:
     return case_file
 
 
+def start_correction(spec: dict[str, Any], rdir: Path, row: dict[str, Any]) -> Path:
+    """Set up the depth-corrected second attempt of a finished run that missed its target: write
+    ``RUN/correction.json`` (the plan), move the first attempt into ``RUN/attempt1/``, write the new
+    ``RUN/input.toml`` and ``RUN/target.json``, then remove the plan. Idempotent after a crash."""
+    plan_path = rdir / "correction.json"
+    if not plan_path.is_file():
+        target = float(spec["shields_target"])
+        depth, factor = corrected_depth(float(row["water_depth_d"]), float(row["shields"]), target)
+        info = dict(_read_json(rdir / "target.json"))
+        info.update(water_depth_d_first=float(row["water_depth_d"]), shields_first=float(row["shields"]),
+                    shields_first_stderr=row.get("shields_stderr"), qs_star_first=row.get("qs_star"),
+                    correction_factor=factor, water_depth_d=depth, depth_corrected=True,
+                    shields_tolerance=float(spec["shields_tolerance"]),
+                    correction_rule="h_2 = h_1 * theta_target / theta_1 (water depth above the bed top, in d)")
+        write_text(plan_path, json.dumps(info, indent=2) + "\n")
+    plan = json.loads(plan_path.read_text())
+    first = rdir / FIRST_ATTEMPT
+    if not first.is_dir():
+        staging = rdir / (FIRST_ATTEMPT + ".tmp")
+        staging.mkdir(exist_ok=True)
+        for entry in list(rdir.iterdir()):
+            if entry.name not in (plan_path.name, staging.name, FIRST_ATTEMPT):
+                entry.rename(staging / entry.name)
+        staging.rename(first)
+    case = case_from_dict(tomllib.loads((first / "input.toml").read_text()), source=f"run {spec['name']}")
+    case = case.with_updates(channel={"water_depth": float(plan["water_depth_d"])})
+    write_text(rdir / "target.json", json.dumps(plan, indent=2) + "\n")
+    write_text(rdir / "input.toml", case.to_toml())
+    plan_path.unlink()
+    return rdir / "input.toml"
+
+
 def execute_run(spec: dict[str, Any], out_dir: str, device: str = "cpu", rtol: float = 0.005) -> dict[str, Any]:
-    """Run (or resume, or skip when complete) one campaign run; returns its summary row. Never raises."""
+    """Run (or resume, or skip when complete) one campaign run; returns its summary row. Never raises.
+
+    A finished run that missed its Shields target by more than ``spec["shields_tolerance"]`` is run once
+    more at the corrected water depth, in the same task (module doc)."""
     out_dir = Path(out_dir)
     rdir = run_dir(out_dir, spec["name"])
-    if (rdir / "profiles.nc").is_file():
-        return read_run_row(out_dir, spec)
+    device = resolve_device(device)
+    row: dict[str, Any] = {}
+    for _ in range(2):                       # the first attempt and at most one depth correction
+        if (rdir / "profiles.nc").is_file() and not (rdir / "correction.json").is_file():
+            row = read_run_row(out_dir, spec)
+            if row["status"] != STATUS_PENDING:
+                return row
+        row = _attempt(spec, out_dir, rdir, device, rtol)
+        if row["status"] != STATUS_PENDING:
+            return row
+    return row
+
+
+def _attempt(spec: dict[str, Any], out_dir: Path, rdir: Path, device: str, rtol: float) -> dict[str, Any]:
+    """One simulation of the run in ``rdir`` (new, resumed, or the depth-corrected second attempt)."""
     started = time.perf_counter()
     worker = _worker_name()
-    device = resolve_device(device)
     sim = None
     try:
         rdir.mkdir(parents=True, exist_ok=True)
+        if (rdir / "correction.json").is_file() or (rdir / "profiles.nc").is_file():
+            start_correction(spec, rdir, read_run_row(out_dir, spec))
         case_file = prepare_case(spec, rdir, rtol)
         from bedload.coupling.run import run_case
 
@@ -172,4 +273,5 @@ def execute_run(spec: dict[str, Any], out_dir: str, device: str = "cpu", rtol: f
     return row
 
 
-__all__ = ["execute_run", "read_run_row", "prepare_case", "run_dir", "resolve_device"]
+__all__ = ["execute_run", "read_run_row", "prepare_case", "run_dir", "resolve_device", "needs_correction",
+           "corrected_depth", "shields_miss", "start_correction"]

@@ -36,7 +36,8 @@ from .spec import Campaign, RunSpec, load_campaign
 
 CASE_COLUMNS = ["s_minus_one", "diameter_mm", "restitution", "friction", "seed", "slope", "cell_length",
                 "cell_width", "mobile_layers", "averaging_duration_set"]
-RESULT_COLUMNS = ["shields_target", "shields", "shields_stderr", "qs_star", "qs_star_stderr", "qs", "qs_stderr",
+RESULT_COLUMNS = ["shields_target", "shields_first", "water_depth_d_first", "depth_corrected", "shields",
+                  "shields_stderr", "qs_star", "qs_star_stderr", "qs", "qs_stderr",
                   "water_depth_d", "ee_shields", "ee_qs_star", "steady_state_reached", "particles",
                   "particle_steps", "simulated_time_s", "wall_time_s", "sim_wall_time_s",
                   "wall_seconds_per_simulated_second", "device", "worker",
@@ -111,8 +112,13 @@ def read_summary(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(handle))
 
 
-def _spec_payload(spec: RunSpec) -> dict[str, Any]:
-    return spec.to_dict()
+def _spec_payload(spec: RunSpec, campaign: Campaign | None = None) -> dict[str, Any]:
+    """What a task gets: the run (name, parameters, case, target) and the campaign's depth-correction
+    tolerance (None: no correction)."""
+    payload = spec.to_dict()
+    if campaign is not None:
+        payload["shields_tolerance"] = campaign.shields_tolerance if campaign.depth_correction else None
+    return payload
 
 
 def _row(spec: RunSpec, found: dict[str, Any]) -> dict[str, Any]:
@@ -239,13 +245,14 @@ def run_campaign(campaign_file, out_dir, scheduler=None, workers: int | None = N
     out.mkdir(parents=True, exist_ok=True)
     write_text(out / "campaign.toml", Path(campaign_file).read_text())
     payload = {"name": campaign.name, "description": campaign.description, "source": str(campaign_file),
-               "device": device, "resources": resources, "runs": [_spec_payload(r) for r in campaign.runs]}
+               "device": device, "resources": resources,
+               "shields_tolerance": campaign.shields_tolerance if campaign.depth_correction else None, "runs": [_spec_payload(r) for r in campaign.runs]}
     write_text(out / "campaign.json", json.dumps(payload, indent=1) + "\n")
     columns = summary_columns(campaign)
     rows: dict[str, dict[str, Any]] = {}
     todo: list[RunSpec] = []
     for spec in campaign.runs:
-        found = read_run_row(out, _spec_payload(spec))
+        found = read_run_row(out, _spec_payload(spec, campaign))
         rows[spec.name] = _row(spec, found)
         if found["status"] != STATUS_DONE:
             todo.append(spec)
@@ -262,6 +269,12 @@ def run_campaign(campaign_file, out_dir, scheduler=None, workers: int | None = N
         summary.executed = len(todo)
     summary.rows = [rows[s.name] for s in campaign.runs]
     summary.wall_time_s = time.perf_counter() - started
+    from .cost import write_campaign_cost
+
+    try:
+        write_campaign_cost(out, workers=summary.workers or workers)  # DIR/cost.json, read by the report
+    except Exception:  # the cost record is a convenience: never fail a finished campaign over it
+        pass
     return summary
 
 
@@ -273,7 +286,7 @@ def _execute(campaign, out, todo, rows, flush, scheduler, workers, device, resou
     try:
         n_workers = len(client.scheduler_info().get("workers", {}))
         for rank, spec in enumerate(todo):
-            future = client.submit(execute_run, _spec_payload(spec), str(out.resolve()), task_device,
+            future = client.submit(execute_run, _spec_payload(spec, campaign), str(out.resolve()), task_device,
                                    campaign.targeting_rtol, key=f"bedload-run-{spec.name}-{os.urandom(4).hex()}",
                                    resources=resources or None, retries=retries, pure=False,
                                    priority=len(todo) - rank)
@@ -283,7 +296,7 @@ def _execute(campaign, out, todo, rows, flush, scheduler, workers, device, resou
             try:
                 found = future.result()
             except Exception as error:  # KilledWorker after the retries, a lost scheduler, ...
-                found = read_run_row(out, _spec_payload(spec))
+                found = read_run_row(out, _spec_payload(spec, campaign))
                 found.update(status=STATUS_FAILED, error=f"{type(error).__name__}: {' '.join(str(error).split())}")
             rows[spec.name] = _row(spec, found)
             flush()

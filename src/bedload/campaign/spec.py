@@ -102,6 +102,10 @@ class Execution(_Model):
     resources: dict[str, float] = Field(default_factory=dict, description="Dask resources each run needs, "
                                         "e.g. {GPU = 1}")
     targeting_rtol: float = Field(0.005, gt=0, le=0.2, description="relative tolerance of the EE Shields targeting")
+    shields_tolerance: float = Field(0.05, gt=0, le=1.0, description="relative miss of the reached Shields number "
+                                     "beyond which a run's water depth is corrected once")
+    depth_correction: bool = Field(True, description="correct the water depth once when the reached Shields number "
+                                   "misses its target by more than shields_tolerance")
 
     @field_validator("resources")
     @classmethod
@@ -164,6 +168,8 @@ class Campaign:
     device: str = "cpu"
     resources: dict[str, float] = field(default_factory=dict)
     targeting_rtol: float = 0.005
+    shields_tolerance: float = 0.05
+    depth_correction: bool = True
 
     def run(self, name: str) -> RunSpec:
         return next(r for r in self.runs if r.name == name)
@@ -326,7 +332,9 @@ def parse_campaign(data: dict[str, Any], source: str = "campaign", root: Path | 
                             shields_target=params.get("shields")))
     return Campaign(name=spec.name, description=spec.description, source=None, base=base, runs=runs,
                     device=spec.execution.device, resources=dict(spec.execution.resources),
-                    targeting_rtol=spec.execution.targeting_rtol)
+                    targeting_rtol=spec.execution.targeting_rtol,
+                    shields_tolerance=spec.execution.shields_tolerance,
+                    depth_correction=spec.execution.depth_correction)
 
 
 def load_campaign(path: str | Path) -> Campaign:

@@ -7,7 +7,10 @@ s - 1 = 1.5, d = 6 mm, theta = 0.455); the (St, r) plane; mu and phi against I_t
 classical (Jop 2006) law; the fitted bedload rheology (bedload.rheology.fit_points) with 95 % intervals next
 to the paper's values; Qs* against theta (EL runs with error bars, the EE model with the fitted and the
 paper's rheology, MPM data and law, Wong & Parker); EE against EL profiles at up to three Shields numbers;
-the measured cost of the runs.
+the measured cost of the runs (handed in by the campaign side: ``build_report(..., cost=...)`` or
+``DIR/cost.json``, written by :func:`bedload.campaign.cost.write_campaign_cost`; this module does not
+import the campaign package). Each figure sits beside the paper's claim, in words and numbers
+(:data:`PAPER_CLAIMS`), and beside the numbers this campaign gives for the same claim.
 """
 
 from __future__ import annotations
@@ -37,6 +40,25 @@ from bedload.laws.transport import meyer_peter_muller, wong_parker  # noqa: E402
 REPRESENTATIVE = {"s_minus_one": 1.5, "diameter_mm": 6.0, "shields": 0.455}   # the paper's r2d6s2
 PAPER_VALUES = {"mu_s": PAPER_BEDLOAD.mu_s, "mu_2": PAPER_BEDLOAD.mu_2, "I0": PAPER_BEDLOAD.i0,
                 "phi_max": PAPER_BEDLOAD.phi_max, "b": PAPER_BEDLOAD.dilatancy}
+COLLAPSE_RANGE = (1e-2, 3.0)     # inertial numbers over which the collapse metrics are taken (paper fit range)
+PAPER_CLAIMS = {
+    "methodo": "Paper (figure methodo, run r2d6s2: s - 1 = 1.5, d = 6 mm, θ = 0.455): the viscous stress is "
+               "negligible; the momentum balance closes at every elevation (granular + Reynolds + viscous shear "
+               "stress = the slope contribution); one run samples about five decades of the inertial number, "
+               "from quasi-static in the bed to dynamic at the granular free surface.",
+    "inertial": "Paper (figures figMuIturb and muIAllLin, all 27 runs of table 2): μ and φ collapse for "
+                "I in [1e-2, 0.1] with both inertial numbers; above, the runs split apart with I_turb while the "
+                "collapse persists up to I_dry ≈ 2 (φ collapses down to I_dry ≈ 1e-5), with a slight, "
+                "second-order dependence on the density ratio: the dry inertial number is the better one "
+                "(the free-fall regime), with no transition to the turbulent regime.",
+    "fit": "Paper (section 5.1, fitted on I_dry in [1e-2, 3], φ_max imposed at 0.61): μ_s = 0.35, μ_2 = 0.97, "
+           "I0 = 0.69, b = 0.31; μ_2 and I0 are higher than the classical values (0.64, 0.279) because the "
+           "stress ratio does not saturate.",
+    "transport": "Paper (figure compQsTheta, s - 1 = 1.5, d = 6 mm): good agreement of both the EL and the EE "
+                 "models with the MPM 1948 data; the EE model reproduces the critical Shields number "
+                 "θc ≈ 0.04 and the trend for θ in [θc, 0.7], with a slight EE-EL discrepancy at high θ "
+                 "(the dilute region).",
+}
 N_BOOTSTRAP = 200
 EE_SWEEP_POINTS = 8
 MIN_RUNS_FOR_EE_FIT = 3
@@ -48,6 +70,7 @@ class Section:
     figures: list[tuple[Path, str]] = field(default_factory=list)   # (png, caption)
     notes: list[str] = field(default_factory=list)
     html: str = ""
+    claim: str = ""                   # the paper's claim for this section, in words and numbers
 
 
 @dataclass
@@ -199,6 +222,11 @@ def plot_inertial(runs: list[RunData], path: Path, which: str) -> Path:
     axes[0].set_ylim(0, 1.5)
     axes[1].set_ylim(0, 0.7)
     axes[0].legend(fontsize=6, ncol=2)
+    ratios = sorted({round(r.s1, 6) for r in runs if math.isfinite(r.s1)})
+    handles = [matplotlib.lines.Line2D([], [], ls="", marker="s", color=matplotlib.colormaps[
+        _CMAP_OF_S1.get(s1, "Purples")](0.75), label=f"s - 1 = {s1:g}") for s1 in ratios]
+    if handles:
+        axes[1].legend(handles=handles, fontsize=7, title="colour: density ratio", title_fontsize=7)
     save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
@@ -346,18 +374,101 @@ def fit_table(fit: dict) -> str:
     rows = []
     for key, label in (("mu_s", "μ_s"), ("mu_2", "μ_2"), ("I0", "I_0"), ("phi_max", "φ_max"), ("b", "b")):
         ci = fit.get(key + "_ci") or [math.nan, math.nan]
-        rows.append(f"<tr><td>{label}</td><td>{fit[key]:.3g}</td><td>[{_num(ci[0]):.3g}, {_num(ci[1]):.3g}]</td>"
-                    f"<td>{PAPER_VALUES[key]:.3g}</td></tr>")
+        lo, hi = _num(ci[0]), _num(ci[1])
+        if key == "phi_max" and fit.get("phi_max_fixed"):
+            verdict = "imposed"
+        elif math.isfinite(lo) and math.isfinite(hi):
+            verdict = "yes" if lo <= PAPER_VALUES[key] <= hi else "no"
+        else:
+            verdict = "?"
+        rows.append(f"<tr><td>{label}</td><td>{fit[key]:.3g}</td><td>[{lo:.3g}, {hi:.3g}]</td>"
+                    f"<td>{PAPER_VALUES[key]:.3g}</td><td>{verdict}</td></tr>")
     return ("<table><tr><th>parameter</th><th>this campaign</th><th>95 % interval (block bootstrap, "
-            f"{fit.get('n_bootstrap')} resamples)</th><th>paper (Maurin et al. 2016)</th></tr>{''.join(rows)}</table>"
+            f"{fit.get('n_bootstrap')} resamples)</th><th>paper (Maurin et al. 2016)</th>"
+            f"<th>paper value inside the interval</th></tr>{''.join(rows)}</table>"
             f"<p>{fit['n_points']} rheology points of {fit['n_runs']} runs with I_{fit['inertial']} in "
             f"[{fit['range'][0]:g}, {fit['range'][1]:g}]; rms residuals μ {fit['rms_mu']:.3g}, φ {fit['rms_phi']:.3g}; "
             f"better collapse with I_{fit.get('better_collapse') or '?'}.</p>")
 
 
+def collapse_metrics(analysed: list[RunData], range_=COLLAPSE_RANGE) -> dict:
+    """The collapse metric (:func:`bedload.rheology.fit.collapse_metric`) of μ and φ against I_dry and against
+    I_turb over the runs, each on the points whose own inertial number lies in ``range_``; with the density
+    ratios covered. Lower is a better collapse."""
+    from bedload.rheology.fit import collapse_metric, points_from_analyses
+
+    points = points_from_analyses([r.analysis for r in analysed], names=[r.name for r in analysed])
+    out: dict[str, Any] = {"range": list(range_), "s_minus_one": sorted({round(r.s1, 6) for r in analysed}),
+                           "n_runs": len(analysed)}
+    for which in ("dry", "turb"):
+        x = points.inertial(which)
+        sel = points.select(np.isfinite(x) & (x >= range_[0]) & (x <= range_[1]))
+        cm, nbm = collapse_metric(sel.inertial(which), sel.mu, sel.run)
+        cp, nbp = collapse_metric(sel.inertial(which), sel.phi, sel.run)
+        out[which] = {"mu": cm, "phi": cp, "mu_bins": nbm, "phi_bins": nbp, "n_points": len(sel)}
+    score = {w: out[w]["mu"] + out[w]["phi"] for w in ("dry", "turb")}
+    out["better"] = min(score, key=score.get) if all(math.isfinite(v) for v in score.values()) else None
+    return out
+
+
+def collapse_table(metrics: dict) -> str:
+    rows = "".join(f"<tr><td>I_{w}</td><td>{_fmt(metrics[w]['mu'], 3)}</td><td>{metrics[w]['mu_bins']}</td>"
+                   f"<td>{_fmt(metrics[w]['phi'], 3)}</td><td>{metrics[w]['phi_bins']}</td>"
+                   f"<td>{metrics[w]['n_points']}</td></tr>" for w in ("dry", "turb"))
+    better = metrics.get("better")
+    verdict = (f"Here the better collapse is with <b>I_{better}</b> (lower μ + φ metric)" if better else
+               "The metrics cannot decide (fewer than two runs overlap in some I bin)")
+    ratios = ", ".join(f"{v:g}" for v in metrics["s_minus_one"])
+    return ("<table><tr><th>inertial number</th><th>collapse of μ</th><th>bins</th><th>collapse of φ</th>"
+            f"<th>bins</th><th>points</th></tr>{rows}</table>"
+            f"<p>{verdict}, over {metrics['n_runs']} runs with s - 1 in {{{ratios}}} and I in "
+            f"[{metrics['range'][0]:g}, {metrics['range'][1]:g}]; the paper finds I_dry. Metric: rms over (I bin, "
+            "run) of the relative deviation of each run's binned mean from the across-run mean, 4 log bins per "
+            "decade (docs/rheology.md).</p>")
+
+
+def transport_table(runs: list[RunData]) -> str:
+    """θ and Qs* of every run with MPM's law at the same θ."""
+    rows = []
+    for run in sorted(runs, key=lambda r: r.shields if math.isfinite(r.shields) else math.inf):
+        th, q = run.shields, _num(run.row.get("qs_star"))
+        mpm = float(meyer_peter_muller(th)) if math.isfinite(th) else math.nan
+        ratio = q / mpm if mpm > 0 and math.isfinite(q) else math.nan
+        rows.append(f"<tr><td>{html.escape(run.name)}</td><td>{_fmt(run.row.get('shields_target'))}</td>"
+                    f"<td>{_fmt(th)} ± {_fmt(run.row.get('shields_stderr'), 2)}</td>"
+                    f"<td>{_fmt(q)} ± {_fmt(run.row.get('qs_star_stderr'), 2)}</td><td>{_fmt(mpm)}</td>"
+                    f"<td>{_fmt(ratio, 3)}</td><td>{html.escape(str(run.row.get('depth_corrected', '')))}</td></tr>")
+    return ("<table><tr><th>run</th><th>θ target</th><th>θ reached ± stderr</th><th>Qs* ± stderr</th>"
+            "<th>MPM 8 (θ - 0.047)^1.5</th><th>Qs* / MPM</th><th>depth corrected</th></tr>"
+            f"{''.join(rows)}</table>")
+
+
+def cost_html(cost: dict) -> str:
+    """The cost model handed in by the campaign side (``DIR/cost.json``)."""
+    m = cost["model"]
+    kind = ("upper bound: c_step = 0, all overhead charged per particle-step" if m.get("upper_bound") else
+            f"fitted on N from {m['n_range'][0]} to {m['n_range'][1]}")
+    text = (f"<p>Cost model wall = c_step S + c_ps N S (docs/campaigns.md): c_step = {_num(m['c_step']):.3g} s, "
+            f"c_ps = {_num(m['c_particle_step']):.3g} s per particle-step ({kind}); runs: "
+            f"{html.escape(', '.join(m.get('runs', [])))}.</p>")
+    measured = cost.get("measured")
+    if measured:
+        text += (f"<p>Measured: {measured['runs']} finished runs, {measured['core_hours']:.3g} core-hours of tasks "
+                 f"(EE targeting, deposition, every attempt).</p>")
+    est = cost.get("estimate")
+    if est:
+        text += (f"<p>Estimate of this campaign from the model: {est['core_seconds'] / 3600:.3g} core-hours, "
+                 f"{est['wall_s'] / 3600:.3g} h on {est['workers']} workers (longest first; without depth "
+                 "corrections, which add up to one more run each).</p>")
+    return text
+
+
 def build_report(campaign_dir, echo: Callable[[str], None] | None = None, n_bootstrap: int = N_BOOTSTRAP,
-                 ee_points: int = EE_SWEEP_POINTS) -> Path:
-    """Build ``DIR/report/index.html`` from a campaign directory; returns its path."""
+                 ee_points: int = EE_SWEEP_POINTS, cost: dict | None = None) -> Path:
+    """Build ``DIR/report/index.html`` from a campaign directory; returns its path.
+
+    ``cost``: the campaign's cost model and estimate as :func:`bedload.campaign.cost.write_campaign_cost`
+    gives it (default: read ``DIR/cost.json`` when present; without either the cost section is a note)."""
     from bedload.errors import InputError
 
     campaign_dir = Path(campaign_dir)
@@ -386,7 +497,7 @@ def build_report(campaign_dir, echo: Callable[[str], None] | None = None, n_boot
     sections.append(sec)
 
     # representative run
-    sec = Section("Depth profiles of a representative run")
+    sec = Section("Depth profiles of a representative run", claim=PAPER_CLAIMS["methodo"])
     rep = representative_run(analysed)
     if rep is None:
         sec.notes.append("no finished run with a rheology analysis: no profiles to show")
@@ -401,27 +512,55 @@ def build_report(campaign_dir, echo: Callable[[str], None] | None = None, n_boot
             sec.figures.append((paths["figure_profiles"], caption))
             sec.figures.append((paths["figure_momentum"], f"Run {rep.name}: stress repartition and the residual of "
                                 "the mixture momentum balance (paper appendix)."))
+            ds = rep.analysis
+            here = []
+            for key, label in (("I_dry", "I_dry"),):
+                x = ds[key].values if key in ds else np.array([])
+                x = x[np.isfinite(x) & (x > 0)]
+                if x.size:
+                    here.append(f"{label} spans {np.log10(x.max() / x.min()):.1f} decades "
+                                f"({x.min():.2g} to {x.max():.2g})")
+            for key, where in (("momentum_max_rel_residual_flow", "in the flow"),
+                               ("momentum_max_rel_residual_bed", "in the bed")):
+                if key in ds.attrs:
+                    here.append(f"momentum balance closed {where} to max |residual| / slope term = "
+                                f"{_num(ds.attrs[key]):.2g}")
+            if "viscous_stress" in ds and "reynolds_stress" in ds:
+                ratio = float(np.nanmax(np.abs(ds["viscous_stress"].values))) / max(
+                    float(np.nanmax(np.abs(ds["reynolds_stress"].values))), 1e-300)
+                here.append(f"max viscous / max Reynolds shear stress = {ratio:.2g}")
+            if here:
+                sec.html = f"<p>Here ({html.escape(rep.name)}): {html.escape('; '.join(here))}.</p>"
         _guard(sec, "representative profiles", profiles)
     sections.append(sec)
 
     # St-r and inertial numbers
-    sec = Section("Rheology points: (St, r) plane and μ, φ against the inertial numbers")
+    sec = Section("Rheology points: (St, r) plane and μ, φ against the inertial numbers", claim=PAPER_CLAIMS["inertial"])
+    collapse = None
     if not analysed:
         sec.notes.append("no analysed run: no rheology points")
     else:
+        def do_collapse():
+            nonlocal collapse
+            collapse = collapse_metrics(analysed)
+            sec.html = collapse_table(collapse)
+            write_text(out / "collapse.json", json.dumps(collapse, indent=2, default=lambda v: None) + "\n")
+        _guard(sec, "collapse metrics", do_collapse)
         _guard(sec, "St-r plane", lambda: sec.figures.append(
             (plot_st_r(analysed, figdir / "st_r.png"), f"Every rheology point (slices with φ ≥ 0.05) in the (St, r) "
              f"plane (paper figure 3a). Runs: {_names(analysed)}.")))
         _guard(sec, "mu, phi against I_turb", lambda: sec.figures.append(
             (plot_inertial(analysed, figdir / "mu_phi_Iturb.png", "turb"), "μ and φ against the turbulent inertial "
-             f"number with the classical law (paper figure 4). Runs: {_names(analysed)}.")))
+             "number with the classical law (paper figure figMuIturb); colour: density ratio s - 1 (green 0.375, "
+             f"red 0.75, blue 1.5), shade: θ, marker: d. Runs: {_names(analysed)}.")))
         _guard(sec, "mu, phi against I_dry", lambda: sec.figures.append(
             (plot_inertial(analysed, figdir / "mu_phi_Idry.png", "dry"), "μ and φ against the dry inertial number "
-             f"with the classical law (paper figure 5). Runs: {_names(analysed)}.")))
+             "with the classical law (paper figure muIAllLin); colour: density ratio s - 1, shade: θ, marker: d. "
+             f"Runs: {_names(analysed)}.")))
     sections.append(sec)
 
     # fit
-    sec = Section("Fitted bedload rheology")
+    sec = Section("Fitted bedload rheology", claim=PAPER_CLAIMS["fit"])
     fit = None
     if analysed:
         def do_fit():
@@ -447,7 +586,9 @@ def build_report(campaign_dir, echo: Callable[[str], None] | None = None, n_boot
     sections.append(sec)
 
     # transport
-    sec = Section("Transport rate against the Shields number")
+    sec = Section("Transport rate against the Shields number", claim=PAPER_CLAIMS["transport"])
+    if runs:
+        sec.html = transport_table(runs)
     ee_curves: dict[str, Any] = {}
     base_run = rep or (runs[0] if runs else None)
     if base_run is not None and base_run.case is not None:
@@ -505,24 +646,24 @@ def build_report(campaign_dir, echo: Callable[[str], None] | None = None, n_boot
             sec.notes.append("no run with a positive Shields number to compare")
     sections.append(sec)
 
-    # cost
+    # cost (computed by the campaign side and handed in: plots does not import campaign)
     sec = Section("Cost of the runs")
-
-    def cost():
-        from bedload.campaign.cost import fit_cost_model
-
-        model = fit_cost_model([r.row for r in runs])
-        kind = ("upper bound: c_step = 0, all overhead charged per particle-step" if model.upper_bound else
-                f"fitted on N from {model.n_range[0]} to {model.n_range[1]}")
-        sec.html = (f"<p>Cost model wall = c_step S + c_ps N S (docs/campaigns.md): c_step = {model.c_step:.3g} s, "
-                    f"c_ps = {model.c_particle_step:.3g} s per particle-step ({kind}).</p>")
-        p = plot_costs(runs, figdir / "costs.png")
-        if p:
-            sec.figures.append((p, f"Measured DEM throughput of each run's time loop. Runs: {_names(runs)}."))
-    if runs:
-        _guard(sec, "cost model", cost)
+    if cost is None:
+        try:
+            cost = json.loads((campaign_dir / "cost.json").read_text())
+        except (OSError, ValueError):
+            cost = None
+    if cost and cost.get("model"):
+        _guard(sec, "cost model", lambda: setattr(sec, "html", cost_html(cost)))
     else:
-        sec.notes.append("no finished run")
+        sec.notes.append("no cost model handed in (DIR/cost.json is written by `bedload campaign` and "
+                         "`bedload report` from the finished runs)")
+    if runs:
+        def cost_figure():
+            p = plot_costs(runs, figdir / "costs.png")
+            if p:
+                sec.figures.append((p, f"Measured DEM throughput of each run's time loop. Runs: {_names(runs)}."))
+        _guard(sec, "cost figure", cost_figure)
     sections.append(sec)
 
     page = render(meta.get("name", campaign_dir.name), meta.get("description", ""), sections)
@@ -536,6 +677,7 @@ CSS = """body{font-family:sans-serif;max-width:1200px;margin:auto;padding:1em;co
 table{border-collapse:collapse;font-size:12px;margin:0.5em 0}td,th{border:1px solid #ccc;padding:2px 6px}
 td.failed{background:#fdd}td.done{background:#dfd}td.pending{background:#ffd}
 figure{margin:1em 0}figcaption{font-size:13px;color:#444;max-width:1000px}img{max-width:100%}
+.claim{background:#eef4ff;border-left:4px solid #3060c0;padding:4px 8px;margin:4px 0;font-size:13px}
 .note{background:#fff4e0;border-left:4px solid #e0a000;padding:4px 8px;margin:4px 0;font-size:13px}"""
 
 
@@ -543,14 +685,20 @@ def render(name: str, description: str, sections: list[Section]) -> str:
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>bedload campaign {html.escape(name)}</title>"
              f"<style>{CSS}</style></head><body><h1>Campaign {html.escape(name)}</h1>"
              f"<p>{html.escape(description)}</p><p>bedload {html.escape(bedload.__version__)}</p>"]
-    for sec in sections:
-        parts.append(f"<h2>{html.escape(sec.title)}</h2>")
+    for k, sec in enumerate(sections):
+        if k:
+            parts.append("</section>")
+        parts.append(f"<section id='sec-{k}'><h2>{html.escape(sec.title)}</h2>")
+        if sec.claim:
+            parts.append(f"<div class='claim'>{html.escape(sec.claim)}</div>")
         parts.extend(f"<div class='note'>{html.escape(n)}</div>" for n in sec.notes)
         if sec.html:
             parts.append(sec.html)
         for png, caption in sec.figures:
             parts.append(f"<figure><img alt='{html.escape(Path(png).stem)}' src='{_embed(png)}'>"
                          f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+    if sections:
+        parts.append("</section>")
     parts.append("</body></html>")
     return "\n".join(parts)
 
