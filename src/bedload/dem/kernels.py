@@ -1,15 +1,16 @@
 """Warp kernels of one DEM step, thin wrappers around the laws in :mod:`bedload.dem.laws`.
 
-One step is ``link_cells`` and ``build_neighbors`` (launched under a conditional on the rebuild flag, and
-returning at once if it is down), ``contact_forces`` and ``integrate`` (which raises the rebuild flag when
-a grain has moved more than half the skin since the last build). Force hooks run between the last two.
+One step is the rebuild (``clear_cells``, ``link_cells``, ``build_neighbors``, ``close_rebuild``, launched
+under a conditional on the rebuild flag: a CUDA conditional node, a recorded branch on the CPU),
+``contact_forces`` and ``integrate`` (which raises the rebuild flag when a grain has moved more than half
+the skin since the last build). Force hooks run between the last two.
 
 Neighbour rows hold, for each mobile grain i, the grains j within ``r_i + r_j + skin`` that are either
-mobile with ``j > i`` or fixed, sorted by index, with the tangential spring of each pair: every pair is
-held once, computed once, and its force added to i and subtracted from j (plain adds on the CPU, where a
-launch runs serially, so trajectories there are bit-reproducible; atomics on CUDA). Rows of fixed grains
-are empty. Cells are linked lists (``heads`` per cell, ``next`` per grain), periodic in x and y, clamped
-in z.
+mobile with ``j > i`` or fixed, sorted by index, with the tangential spring and the dashpot coefficient of
+each pair (the dashpot depends on the two masses only, so the rebuild stores it): every pair is held once,
+computed once, and its force added to i and subtracted from j (plain adds on the CPU, where a launch runs
+serially, so trajectories there are bit-reproducible; atomics on CUDA). Rows of fixed grains are empty.
+Cells are linked lists (``heads`` per cell, ``next`` per grain), periodic in x and y, clamped in z.
 """
 
 
@@ -30,6 +31,7 @@ def dem_kernels(real) -> SimpleNamespace:
     vec3 = laws.vec3
     minimum_image = laws.minimum_image
     contact_response = laws.contact_response
+    pair_damping = laws.pair_damping
 
     @wp.func
     def wrap_index(c: int, n: int) -> int:
@@ -115,6 +117,18 @@ def dem_kernels(real) -> SimpleNamespace:
                 spring[i, k] = vec3(real(0.0))
 
     @wp.kernel
+    def clear_cells(heads: wp.array(dtype=wp.int32)):
+        """Empty the linked list of every cell (first kernel of a rebuild)."""
+        heads[wp.tid()] = -1
+
+    @wp.kernel
+    def close_rebuild(flag: wp.array(dtype=wp.int32), rebuilds: wp.array(dtype=wp.int64)):
+        """Count the rebuild just done and lower the flag (last kernel of a rebuild, one thread)."""
+        if flag[0] != 0:
+            rebuilds[0] = rebuilds[0] + wp.int64(1)
+        flag[0] = 0
+
+    @wp.kernel
     def link_cells(
         x: wp.array(dtype=vec3),
         flag: wp.array(dtype=wp.int32),
@@ -135,6 +149,7 @@ def dem_kernels(real) -> SimpleNamespace:
     def build_neighbors(
         x: wp.array(dtype=vec3),
         radius: wp.array(dtype=real),
+        inv_mass: wp.array(dtype=real),
         fixed: wp.array(dtype=wp.int32),
         flag: wp.array(dtype=wp.int32),
         inv_w: vec3,
@@ -149,10 +164,14 @@ def dem_kernels(real) -> SimpleNamespace:
         nb: wp.array2d(dtype=wp.int32),
         nb_tmp: wp.array2d(dtype=wp.int32),
         spring: wp.array2d(dtype=vec3),
+        k_n: real,
+        zeta: real,
+        damping: wp.array2d(dtype=real),
         reference: wp.array(dtype=vec3),
         overflow: wp.array(dtype=wp.int32),
     ):
-        """Rebuild the sorted Verlet row of grain i and carry its springs over (only when a rebuild is due)."""
+        """Rebuild the sorted Verlet row of grain i, carry its springs over and store the dashpot of each pair
+        (only when a rebuild is due)."""
         i = wp.tid()
         if flag[0] == 0:
             return
@@ -180,9 +199,26 @@ def dem_kernels(real) -> SimpleNamespace:
                                     count = insert_sorted(nb_tmp, i, count, j, overflow)
                             j = next_in_cell[j]
         carry_springs(nb, nb_tmp, spring, i, nb_count[i], count)
+        inv_mi = inv_mass[i]
         for k in range(count):
-            nb[i, k] = nb_tmp[i, k]
+            j = nb_tmp[i, k]
+            nb[i, k] = j
+            damping[i, k] = pair_damping(inv_mi, inv_mass[j], k_n, zeta)
         nb_count[i] = count
+
+    @wp.kernel
+    def fill_damping(
+        inv_mass: wp.array(dtype=real),
+        nb_count: wp.array(dtype=wp.int32),
+        nb: wp.array2d(dtype=wp.int32),
+        k_n: real,
+        zeta: real,
+        damping: wp.array2d(dtype=real),
+    ):
+        """The dashpot (kg/s) of every pair of row i, as ``build_neighbors`` stores it (after a restore)."""
+        i = wp.tid()
+        for k in range(nb_count[i]):
+            damping[i, k] = pair_damping(inv_mass[i], inv_mass[nb[i, k]], k_n, zeta)
 
     @wp.kernel
     def contact_forces(
@@ -190,55 +226,41 @@ def dem_kernels(real) -> SimpleNamespace:
         v: wp.array(dtype=vec3),
         w: wp.array(dtype=vec3),
         radius: wp.array(dtype=real),
-        inv_mass: wp.array(dtype=real),
-        fixed: wp.array(dtype=wp.int32),
         nb_count: wp.array(dtype=wp.int32),
         nb: wp.array2d(dtype=wp.int32),
         spring: wp.array2d(dtype=vec3),
+        damping: wp.array2d(dtype=real),
         lx: real,
         ly: real,
         k_n: real,
-        zeta: real,
         k_t: real,
         mu: real,
         dt: real,
         force: wp.array(dtype=vec3),
         torque: wp.array(dtype=vec3),
-        heads: wp.array(dtype=wp.int32),
-        flag: wp.array(dtype=wp.int32),
-        rebuilds: wp.array(dtype=wp.int64),
     ):
         """Compute the contacts of the row of grain i, updating their springs, and add their forces and
         torques to both grains (``force`` and ``torque`` are zero on entry: ``integrate`` clears them).
-
-        It also empties the cell lists and lowers the rebuild flag, ready for the next rebuild."""
+        Rows of fixed grains are empty."""
         i = wp.tid()
-        n_grains = x.shape[0]
-        cell = i
-        while cell < heads.shape[0]:
-            heads[cell] = -1
-            cell = cell + n_grains
-        if i == 0:
-            if flag[0] != 0:
-                rebuilds[0] = rebuilds[0] + wp.int64(1)
-            flag[0] = 0
-        if fixed[i] != 0:
+        count = nb_count[i]
+        if count == 0:
             return
         xi = x[i]
         ri = radius[i]
         vi = v[i]
         wi = w[i]
-        inv_mi = inv_mass[i]
         f = vec3(real(0.0))
         t = vec3(real(0.0))
-        for k in range(nb_count[i]):
+        for k in range(count):
             j = nb[i, k]
             b = minimum_image(x[j] - xi, lx, ly)
-            reach = ri + radius[j]
+            rj = radius[j]
+            reach = ri + rj
             d2 = wp.dot(b, b)
             if d2 < reach * reach:
                 fc, tc, tc_j, s = contact_response(
-                    b, d2, ri, radius[j], vi, v[j], wi, w[j], inv_mi, inv_mass[j], spring[i, k], k_n, zeta, k_t, mu, dt
+                    b, d2, ri, rj, vi, v[j], wi, w[j], spring[i, k], k_n, damping[i, k], k_t, mu, dt
                 )
                 spring[i, k] = s
                 f = f + fc
@@ -348,8 +370,9 @@ def dem_kernels(real) -> SimpleNamespace:
         out_overlap[i, k] = reach - wp.sqrt(d2)
         if d2 >= reach * reach:
             return
+        c_n = pair_damping(inv_mass[i], inv_mass[j], k_n, zeta)
         fc, tc, tc_j, s = contact_response(
-            b, d2, radius[i], radius[j], v[i], v[j], w[i], w[j], inv_mass[i], inv_mass[j], spring[i, k], k_n, zeta, k_t, mu, dt
+            b, d2, radius[i], radius[j], v[i], v[j], w[i], w[j], spring[i, k], k_n, c_n, k_t, mu, dt
         )
         out_force[i, k] = fc
         out_owner[i, k] = 1
@@ -364,8 +387,11 @@ def dem_kernels(real) -> SimpleNamespace:
     return SimpleNamespace(
         vec3=vec3,
         linear_drag=linear_drag,
+        clear_cells=clear_cells,
         link_cells=link_cells,
+        close_rebuild=close_rebuild,
         build_neighbors=build_neighbors,
+        fill_damping=fill_damping,
         contact_forces=contact_forces,
         integrate=integrate,
         contact_report=contact_report,

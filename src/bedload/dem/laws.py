@@ -55,20 +55,28 @@ def contact_laws(real) -> SimpleNamespace:
         return spring - n * wp.dot(n, spring)
 
     @wp.func
-    def tangential_force(spring: vec3, n: vec3, slip_velocity: vec3, dt: real, k_t: real, limit: real):
+    def tangential_force(elongation: vec3, n: vec3, k_t: real, limit: real):
         """Tangential force (N) on i and the updated spring elongation (m).
 
-        The elongation ``spring`` of the previous step is projected onto the tangent plane, advanced by the
-        tangential slip ``slip_velocity * dt`` (m/s * s) and turned into the force ``-k_t spring`` (k_t in
-        N/m); beyond the Coulomb limit ``limit = mu_p F_n`` (N) the force is scaled back onto the limit and
-        the spring shortened to match (sliding)."""
-        s = project_spring(spring, n) + slip_velocity * dt
-        f = -k_t * s
-        f2 = wp.dot(f, f)
-        if f2 > limit * limit:
-            f = f * (limit / wp.sqrt(f2))
-            s = f * (real(-1.0) / k_t)
-        return f, s
+        ``elongation`` is the spring of the previous step advanced by the relative surface velocity at the
+        contact times dt (m); its projection onto the tangent plane of normal ``n`` (which also drops the
+        normal part of the velocity) is the new spring, turned into the force ``-k_t spring`` (k_t in N/m);
+        beyond the Coulomb limit ``limit = mu_p F_n`` (N) the force is scaled back onto the limit and the
+        spring shortened to match (sliding): both scaled by ``limit / |k_t spring|``. Whether a contact slides
+        changes from step to step, so the scale is computed always and selected (no branch to mispredict
+        late in the contact's chain of operations), with the square root and the division side by side."""
+        s = project_spring(elongation, n)
+        f2 = k_t * k_t * wp.dot(s, s)
+        scale = wp.where(f2 > limit * limit, (limit / f2) * wp.sqrt(f2), real(1.0))
+        s = s * scale
+        return s * (-k_t), s
+
+    @wp.func
+    def pair_damping(inv_m_i: real, inv_m_j: real, k_n: real, zeta: real) -> real:
+        """Dashpot coefficient c_n (kg/s) of the pair with inverse masses ``inv_m_i``, ``inv_m_j`` (1/kg, 0 for a
+        fixed grain): :func:`normal_damping` of the effective mass ``1/(1/m_i + 1/m_j)``. A function of the pair
+        alone, so the neighbour rebuild stores it with the pair."""
+        return normal_damping(real(1.0) / (inv_m_i + inv_m_j), k_n, zeta)
 
     @wp.func
     def contact_response(
@@ -80,11 +88,9 @@ def contact_laws(real) -> SimpleNamespace:
         v_j: vec3,
         w_i: vec3,
         w_j: vec3,
-        inv_m_i: real,
-        inv_m_j: real,
         spring: vec3,
         k_n: real,
-        zeta: real,
+        c_n: real,
         k_t: real,
         mu: real,
         dt: real,
@@ -92,18 +98,18 @@ def contact_laws(real) -> SimpleNamespace:
         """Force on i (N), torques on i and on j (N m) from a touching pair, and the new spring elongation (m).
 
         ``b`` branch vector i -> j (m) with ``dist2 = |b|^2`` (m^2) below ``(r_i + r_j)^2``; radii (m);
-        velocities (m/s); angular velocities (rad/s); inverse masses (1/kg, 0 for a fixed grain)."""
+        velocities (m/s); angular velocities (rad/s); ``c_n`` the pair's dashpot (kg/s, :func:`pair_damping`).
+        The spring is advanced by the whole relative velocity and then projected (:func:`tangential_force`):
+        ``project(spring + rel dt) = project(spring) + (rel - n (rel . n)) dt``, the tangential slip."""
         dist = wp.sqrt(dist2)
-        n = b * (real(1.0) / dist)
+        n = b * (dist * (real(1.0) / dist2))  # 1/|b| with the square root and the division side by side
         overlap = (r_i + r_j) - dist
         arm_i = r_i - real(0.5) * overlap
         arm_j = r_j - real(0.5) * overlap
         # surface velocity of i minus that of j at the contact point: v_i + w_i x (arm_i n) - v_j - w_j x (-arm_j n)
         rel = (v_i - v_j) + wp.cross(w_i * arm_i + w_j * arm_j, n)
-        approach = wp.dot(rel, n)
-        c_n = normal_damping(real(1.0) / (inv_m_i + inv_m_j), k_n, zeta)
-        f_n = normal_force(overlap, approach, k_n, c_n)
-        f_t, s = tangential_force(spring, n, rel - n * approach, dt, k_t, mu * f_n)
+        f_n = normal_force(overlap, wp.dot(rel, n), k_n, c_n)
+        f_t, s = tangential_force(spring + rel * dt, n, k_t, mu * f_n)
         lever = wp.cross(n, f_t)  # the torques about both centres: arm * (n x f_t)
         return f_t - n * f_n, lever * arm_i, lever * arm_j, s
 
@@ -112,6 +118,7 @@ def contact_laws(real) -> SimpleNamespace:
         minimum_image=minimum_image,
         normal_force=normal_force,
         normal_damping=normal_damping,
+        pair_damping=pair_damping,
         project_spring=project_spring,
         tangential_force=tangential_force,
         contact_response=contact_response,

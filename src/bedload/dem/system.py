@@ -125,6 +125,7 @@ class ParticleSystem:
         self.neighbors = wp.zeros((n, maxnb), dtype=wp.int32, device=dev)
         self._neighbors_tmp = wp.zeros((n, maxnb), dtype=wp.int32, device=dev)
         self.springs = zeros_vec((n, maxnb))
+        self._damping = wp.zeros((n, maxnb), dtype=getattr(wp, params.dtype), device=dev)  # c_n per pair
         self._next_in_cell = wp.zeros(n, dtype=wp.int32, device=dev)
         self.rebuild_flag = wp.ones(1, dtype=wp.int32, device=dev)
         self.status = wp.zeros(2, dtype=wp.int32, device=dev)  # [non-finite state, neighbour overflow]
@@ -187,7 +188,16 @@ class ParticleSystem:
             ("rebuilds", system.rebuild_counter),
         ):
             array.assign(wp.array(np.ascontiguousarray(state[name]), dtype=array.dtype, device=system.device))
+        system._fill_damping()
         return system
+
+    def _fill_damping(self) -> None:
+        """The dashpot of every pair in the neighbour rows (a rebuild stores them; a restore recomputes them)."""
+        p = self.params
+        r = getattr(wp, p.dtype)
+        wp.launch(self._k.fill_damping, dim=self.n, device=self.device,
+                  inputs=[self.inv_mass, self.neighbor_count, self.neighbors, r(p.stiffness_n), r(p.damping_factor),
+                          self._damping])
 
     # ------------------------------------------------------------------ hooks
     def add_force_hook(self, fn: Callable[[ParticleSystem], None]) -> Callable[[ParticleSystem], None]:
@@ -202,6 +212,11 @@ class ParticleSystem:
         """Stop calling ``fn``."""
         self._hooks.remove(fn)
         self._graphs.clear()
+
+    @property
+    def force_hooks(self) -> tuple[Callable[[ParticleSystem], None], ...]:
+        """The force hooks, in calling order."""
+        return tuple(self._hooks)
 
     def reset_graphs(self) -> None:
         """Forget captured graphs (call after a hook changed which device arrays it uses)."""
@@ -297,24 +312,27 @@ class ParticleSystem:
         law = (r(p.stiffness_n), r(p.damping_factor), r(p.stiffness_t), r(p.friction), dt)
         self._law_inputs = [lx, ly, *law]
         self._rebuild = [
+            (k.clear_cells, self._heads.shape[0], [self._heads]),
             (k.link_cells, n, [self.positions, self.rebuild_flag, inv_w, z0, dims, self._heads, self._next_in_cell]),
             (
                 k.build_neighbors,
                 n,
                 [
-                    self.positions, self.radii, self.fixed, self.rebuild_flag, inv_w, z0, dims, self._heads,
-                    self._next_in_cell, lx, ly, r(p.skin), self.neighbor_count, self.neighbors,
-                    self._neighbors_tmp, self.springs, self.reference, self.status[1:],
+                    self.positions, self.radii, self.inv_mass, self.fixed, self.rebuild_flag, inv_w, z0, dims,
+                    self._heads, self._next_in_cell, lx, ly, r(p.skin), self.neighbor_count, self.neighbors,
+                    self._neighbors_tmp, self.springs, r(p.stiffness_n), r(p.damping_factor), self._damping,
+                    self.reference, self.status[1:],
                 ],
             ),
+            (k.close_rebuild, 1, [self.rebuild_flag, self.rebuild_counter]),
         ]
         self._forces = (
             k.contact_forces,
             n,
             [
-                self.positions, self.velocities, self.angular_velocities, self.radii, self.inv_mass,
-                self.fixed, self.neighbor_count, self.neighbors, self.springs, *self._law_inputs,
-                self.force, self.torque, self._heads, self.rebuild_flag, self.rebuild_counter,
+                self.positions, self.velocities, self.angular_velocities, self.radii, self.neighbor_count,
+                self.neighbors, self.springs, self._damping, lx, ly, r(p.stiffness_n), r(p.stiffness_t),
+                r(p.friction), dt, self.force, self.torque,
             ],
         )
         self._integrate = (
@@ -397,7 +415,7 @@ class ParticleSystem:
         arrays = [
             self.positions, self.velocities, self.angular_velocities, self.radii, self.inv_mass,
             self.inv_inertia, self.fixed, self.force, self.torque, self.external_force, self.reference,
-            self.neighbor_count, self.neighbors, self._neighbors_tmp, self.springs, self._next_in_cell,
+            self.neighbor_count, self.neighbors, self._neighbors_tmp, self.springs, self._damping, self._next_in_cell,
             self._heads,
         ]
         return int(sum(a.capacity for a in arrays))
