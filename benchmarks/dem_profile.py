@@ -2,7 +2,9 @@
 
 Usage: python benchmarks/dem_profile.py [N ...] [--device cuda]. Prints ns per particle for each kernel
 launched alone (forces, integrate, one neighbour rebuild), the whole graph-replayed step and the rebuild
-frequency of the flow.
+frequency of the flow. On the CPU the times are this process's CPU seconds (``time.process_time``: Warp runs
+CPU kernels on the calling thread), which other jobs on a shared machine inflate far less than wall time;
+on CUDA they are wall seconds after a device synchronisation.
 """
 
 import argparse
@@ -14,16 +16,21 @@ from bedload.warp_runtime import init_warp
 wp = init_warp()
 
 
+def clock(system) -> float:
+    """CPU seconds of this process on the CPU, wall seconds on CUDA."""
+    return time.perf_counter() if system.device.is_cuda else time.process_time()
+
+
 def per_particle(system, launches, reps: int) -> float:
     """Mean ns per particle of ``launches`` (kernel, dim, inputs), forces cleared after each repetition."""
     total = 0.0
     for _ in range(reps):
         wp.synchronize_device(system.device)
-        start = time.perf_counter()
+        start = clock(system)
         for kernel, dim, inputs in launches:
             wp.launch(kernel, dim=dim, inputs=inputs, device=system.device)
         wp.synchronize_device(system.device)
-        total += time.perf_counter() - start
+        total += clock(system) - start
         system.force.zero_()
         system.torque.zero_()
     return 1e9 * total / (reps * system.n)
@@ -44,10 +51,10 @@ def main() -> None:
         rebuild = per_particle(system, [*system._rebuild, system._forces], 1) - forces
         rebuilds0, steps = system.rebuilds, 1000
         wp.synchronize_device(system.device)
-        start = time.perf_counter()
+        start = clock(system)
         system.run(steps)
         wp.synchronize_device(system.device)
-        step = 1e9 * (time.perf_counter() - start) / (steps * system.n)
+        step = 1e9 * (clock(system) - start) / (steps * system.n)
         frequency = (system.rebuilds - rebuilds0) / steps
         integrate_alone = per_particle(system, [system._integrate], 20)  # moves the bed off balance: last
         print(
