@@ -114,10 +114,27 @@ def bench(
     device: str = typer.Option("cpu", "--device", help="cpu or cuda."),
     steps: Optional[int] = typer.Option(None, "--steps", min=1, help="Timed steps per N (default: by N)."),
     json_file: Optional[Path] = typer.Option(None, "--json", help="Also write the records as JSON."),
+    coupled: bool = typer.Option(False, "--coupled", help="Time a coupled run instead (default case "
+                                 "examples/cases/el_h9.toml): wall s per simulated s and the share of each part."),
+    case_file: Optional[Path] = typer.Option(None, "--case", help="Case of --coupled (default el_h9)."),
+    spinup: float = typer.Option(1.0, "--spinup", min=0.0, help="--coupled: simulated s of coupled spin-up, "
+                                 "not timed."),
+    duration: float = typer.Option(2.0, "--duration", min=0.01, help="--coupled: simulated s timed."),
 ):
-    """DEM throughput in particle-steps per second on a dense sheared bed (see docs/commands/bench.md)."""
+    """DEM throughput in particle-steps per second on a dense sheared bed, or with --coupled the cost of a
+    coupled run (see docs/commands/bench.md)."""
     if device not in ("cpu", "cuda"):
         raise InputError(f"--device: must be cpu or cuda (got {device!r})")
+    if coupled:
+        from bedload.dem.bench import DEFAULT_COUPLED_CASE, format_coupled, run_coupled_benchmark
+
+        path = case_file or DEFAULT_COUPLED_CASE
+        if not path.is_file():
+            raise InputError(f"--case: {path} does not exist")
+        record = run_coupled_benchmark(path, device=device, spinup=spinup, duration=duration, json_path=json_file,
+                                       progress=lambda line: err_console.print(line, markup=False))
+        typer.echo(format_coupled(record))
+        return
     ns = n or [1000, 10000, 100000]
     if any(value < 100 for value in ns):
         raise InputError(f"--n: particle counts must be >= 100 (got {ns})")
