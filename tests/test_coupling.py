@@ -126,10 +126,15 @@ def test_device_reaction_matches_the_host_hat_spreading():
     vel = sim.system.velocities.numpy()
     f = case.fluid
     u = np.interp(pos[:, 2], sim.fluid.z, sim.fluid.u)
-    phi = np.interp(pos[:, 2], sim.fluid.z, sim._phi_nodes)
-    drag = laws.drag_force(np.column_stack([u, 0 * u, 0 * u]) - vel, case.d, f.density, f.viscosity, phi,
-                           case.drag_law)[:, 0]
+    # the hindrance (1 - phi)^-3.1 of the law on the nodes, interpolated at the centres
+    nodal = laws.drag.hindrance(np.minimum(sim._phi_nodes, 0.9), case.drag_law)
+    factor = np.interp(pos[:, 2], sim.fluid.z, nodal)
+    drag = laws.drag_force(np.column_stack([u, 0 * u, 0 * u]) - vel, case.d, f.density, f.viscosity,
+                           law=case.drag_law, hindrance_factor=factor)[:, 0]
     expected = hat_density(sim.fluid.z, pos[:, 2], drag, sim.grid.area)
+    # at a grain sitting on a node the kernel's drag is the law at that node's phi
+    assert np.allclose(laws.drag_force(0.3, case.d, f.density, f.viscosity, 0.4),
+                       laws.drag_force(0.3, case.d, f.density, f.viscosity, hindrance_factor=0.6**-3.1), rtol=1e-14)
     sim._steps_accumulated = 1
     got, _ = sim.take_drag_averages()
     assert got == pytest.approx(expected, rel=1e-10, abs=1e-12 * np.abs(expected).max())

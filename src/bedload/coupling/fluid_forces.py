@@ -3,8 +3,12 @@
 At every DEM step each grain p gets
     F_D = 1/2 rho_f (pi d^2/4) C_D |u_f - v| (u_f - v),   C_D |w| = (a |w| + b nu_f/d) (1 - phi)^(-n)
     F_b = rho_f V_p g cos(a) e_z
-with the fluid velocity u_f = (u(z_p), 0, 0) and phi(z_p) interpolated linearly from the fluid nodes at the
-particle centre, u(z_p) = sum_j N_j(z_p) u_j with the hat functions N_j of the fluid nodes.
+with the fluid velocity u_f = (u(z_p), 0, 0) interpolated linearly from the fluid nodes at the particle
+centre, u(z_p) = sum_j N_j(z_p) u_j with the hat functions N_j of the fluid nodes. The hindrance
+(1 - phi)^(-n) is tabulated on the nodes once per fluid period (from phi capped at PHI_CAP) and interpolated
+the same way: a pow per node and period instead of one per grain and step (the law is the same; the
+interpolation of a convex function of phi instead of phi itself differs by < 2 % between nodes d/10 apart in
+a layered bed).
 
 The reaction goes back to the fluid through the same hat functions: at every step the kernel adds
 N_j(z_p) F_D,x and N_j(z_p) k_p (k_p = 1/2 rho_f (pi d^2/4) C_D|w|, the grain's linear drag coefficient) to
@@ -16,8 +20,8 @@ so the exchange dissipates energy in every mode. Spreading the reaction over the
 which only the turbulent viscosity kept in check: once the bed's turbulence is damped, those modes grew
 (see docs/coupling.md, "Why the reaction goes through the hat functions").
 
-The drag law here is the Warp twin of :func:`bedload.laws.drag.drag_force`; tests/test_coupling.py checks that
-the two agree to round-off.
+The drag law here is the Warp twin of :func:`bedload.laws.drag.drag_force` (given the interpolated hindrance);
+tests/test_coupling.py checks that the two agree to round-off.
 """
 
 from __future__ import annotations
@@ -35,25 +39,17 @@ def fluid_force_kernels(real) -> SimpleNamespace:
     """Kernels for the scalar type ``real`` (``wp.float64`` or ``wp.float32``)."""
     vec3 = wp.types.vector(3, real)
 
-    @wp.func
-    def drag_coefficient_times_speed(speed: real, phi: real, d: real, nu_f: real, a: real, b: real, n: real) -> real:
-        """C_D |w| = (a |w| + b nu_f / d)(1 - phi)^(-n) (m/s)."""
-        return (a * speed + b * nu_f / d) * wp.pow(real(1.0) - phi, -n)
-
     @wp.kernel
     def fluid_force(
         positions: wp.array(dtype=vec3),
         velocities: wp.array(dtype=vec3),
         fluid_u: wp.array(dtype=real),
-        fluid_phi: wp.array(dtype=real),
+        fluid_hindrance: wp.array(dtype=real),
         dz: real,
         n_nodes: int,
-        rho_f: real,
-        nu_f: real,
-        d: real,
+        drag_area: real,
         drag_a: real,
-        drag_b: real,
-        drag_n: real,
+        drag_b_nu_over_d: real,
         buoyancy: real,
         external_force: wp.array(dtype=vec3),
         node_drag: wp.array(dtype=real),
@@ -65,10 +61,10 @@ def fluid_force_kernels(real) -> SimpleNamespace:
         j = wp.min(int(s), n_nodes - 2)
         t = s - real(j)
         u = fluid_u[j] * (real(1.0) - t) + fluid_u[j + 1] * t
-        phi = fluid_phi[j] * (real(1.0) - t) + fluid_phi[j + 1] * t  # already capped at PHI_CAP on the host
+        hindrance = fluid_hindrance[j] * (real(1.0) - t) + fluid_hindrance[j + 1] * t
         w = vec3(u, real(0.0), real(0.0)) - velocities[p]
-        area = real(0.25) * real(3.141592653589793) * d * d
-        k = real(0.5) * rho_f * area * drag_coefficient_times_speed(wp.length(w), phi, d, nu_f, drag_a, drag_b, drag_n)
+        # k = 1/2 rho_f (pi d^2/4) C_D |w|, C_D |w| = (a |w| + b nu_f/d) (1 - phi)^-n
+        k = drag_area * (drag_a * wp.length(w) + drag_b_nu_over_d) * hindrance
         drag = k * w
         external_force[p] = external_force[p] + drag + vec3(real(0.0), real(0.0), buoyancy)
         # the reaction, through the same hat functions that sampled u and phi

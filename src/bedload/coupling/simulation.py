@@ -30,7 +30,7 @@ from bedload.coupling.fluid_forces import FLUID_FORCE_KERNELS
 from bedload.coupling.schedule import Operation
 from bedload.errors import InputError
 from bedload.fluid import FluidColumn
-from bedload.laws.drag import drag_force, drag_speed_product
+from bedload.laws.drag import drag_force, drag_speed_product, hindrance
 from bedload.laws.transport import einstein_number
 from bedload.warp_runtime import init_warp
 
@@ -117,9 +117,9 @@ class CoupledSimulation:
         k = None
         for _ in range(60):
             u_p = self.fluid.interpolate(pos[:, 2])
-            phi_p = self.fluid.interpolate(pos[:, 2], phi)
-            k_new = 0.5 * f.density * math.pi * self.case.d**2 / 4 * drag_speed_product(np.abs(u_p), self.case.d,
-                                                                                       f.viscosity, phi_p, law)
+            factor = self.fluid.interpolate(pos[:, 2], self.hindrance_nodes(phi))
+            k_new = 0.5 * f.density * math.pi * self.case.d**2 / 4 * drag_speed_product(
+                np.abs(u_p), self.case.d, f.viscosity, law=law, hindrance_factor=factor)
             k = k_new if k is None else 0.5 * (k + k_new)     # under-relaxed: the plain iteration oscillates
             beta = hat_density(z, pos[:, 2], k, self.grid.area)
             u_before = self.fluid.u.copy()
@@ -143,7 +143,7 @@ class CoupledSimulation:
         self._steps_accumulated = 0
         self._phi_nodes = getattr(self, "_phi_nodes", np.zeros(self.fluid.z.size))
         self._u_dev = wp.array(self.fluid.u, dtype=self._real, device=self.device)
-        self._phi_dev = wp.array(self._phi_nodes, dtype=self._real, device=self.device)
+        self._hindrance_dev = wp.array(self.hindrance_nodes(), dtype=self._real, device=self.device)
         f = self.case.fluid
         law = self.case.drag_law
         d = self.case.d
@@ -153,18 +153,24 @@ class CoupledSimulation:
         dz = float(z[1] - z[0])
         if not np.allclose(np.diff(z), dz, rtol=1e-9):
             raise InputError("fluid grid: the coupled model needs uniform fluid cells")
-        args = [real(dz), int(z.size), real(f.density), real(f.viscosity), real(d), real(law.inertial),
-                real(law.viscous), real(law.hindrance_exponent), real(f.density * math.pi * d**3 / 6 * g_cos)]
+        args = [real(dz), int(z.size), real(0.5 * f.density * math.pi * d**2 / 4), real(law.inertial),
+                real(law.viscous * f.viscosity / d), real(f.density * math.pi * d**3 / 6 * g_cos)]
 
         def hook(system):
             wp.launch(self._kernels.fluid_force, dim=system.n, device=self.device,
-                      inputs=[system.positions, system.velocities, self._u_dev, self._phi_dev, *args,
+                      inputs=[system.positions, system.velocities, self._u_dev, self._hindrance_dev, *args,
                               system.external_force, self._node_drag, self._node_coefficient])
         s.add_force_hook(hook)
 
     def _upload_fluid(self):
         self._u_dev.assign(wp.array(self.fluid.u, dtype=self._real, device=self.device))
-        self._phi_dev.assign(wp.array(self._phi_nodes, dtype=self._real, device=self.device))
+        self._hindrance_dev.assign(wp.array(self.hindrance_nodes(), dtype=self._real, device=self.device))
+
+    def hindrance_nodes(self, phi_nodes: np.ndarray | None = None) -> np.ndarray:
+        """The drag hindrance (1 - phi)^(-n) on the fluid nodes (phi capped at PHI_CAP), which the grains
+        interpolate at their centres."""
+        phi = self._phi_nodes if phi_nodes is None else phi_nodes
+        return hindrance(np.minimum(phi, PHI_CAP), self.case.drag_law)
 
     def take_drag_averages(self) -> tuple[np.ndarray, np.ndarray]:
         """The grains' reaction on the fluid nodes averaged over the steps since the last call: the drag
@@ -231,9 +237,10 @@ class CoupledSimulation:
         z = positions[:, 2]
         u_felt, phi_felt = fluid_felt
         u = self.fluid.interpolate(z, u_felt)
-        phi = self.fluid.interpolate(z, phi_felt)
+        factor = self.fluid.interpolate(z, self.hindrance_nodes(phi_felt))
         slip = np.column_stack((u, np.zeros_like(u), np.zeros_like(u))) - velocities
-        forces = drag_force(slip, self.case.d, f.density, f.viscosity, phi, self.case.drag_law)
+        forces = drag_force(slip, self.case.d, f.density, f.viscosity, law=self.case.drag_law,
+                            hindrance_factor=factor)
         g = np.asarray(self.case.gravity_vector)
         forces += masses[:, None] * g[None, :]
         forces[:, 2] -= f.density * np.pi * self.case.d**3 / 6.0 * g[2]

@@ -44,21 +44,29 @@ def drag_coefficient(re_p, phi=0.0, law: DragLaw = PAPER_DRAG):
         return (law.inertial + law.viscous / re_p) * hindrance(phi, law)
 
 
-def drag_speed_product(slip_speed, d, nu_f, phi=0.0, law: DragLaw = PAPER_DRAG):
-    """C_D |w| (m/s): the drag coefficient times the slip speed, finite at w = 0."""
-    return (law.inertial * np.asarray(slip_speed) + law.viscous * nu_f / d) * hindrance(phi, law)
+def drag_speed_product(slip_speed, d, nu_f, phi=0.0, law: DragLaw = PAPER_DRAG, *, hindrance_factor=None):
+    """C_D |w| (m/s): the drag coefficient times the slip speed, finite at w = 0.
+
+    ``hindrance_factor`` replaces (1 - phi)^(-n) when given (the coupled model interpolates the factor
+    tabulated on its fluid nodes)."""
+    factor = hindrance(phi, law) if hindrance_factor is None else np.asarray(hindrance_factor)
+    return (law.inertial * np.asarray(slip_speed) + law.viscous * nu_f / d) * factor
 
 
-def drag_force(slip_velocity, d, rho_f, nu_f, phi=0.0, law: DragLaw = PAPER_DRAG):
+def drag_force(slip_velocity, d, rho_f, nu_f, phi=0.0, law: DragLaw = PAPER_DRAG, *, hindrance_factor=None):
     """Drag on one sphere F_D = 1/2 rho_f (pi d^2/4) C_D |w| w (N), w = u_f - v (m/s, last axis = components).
 
-    ``slip_velocity`` may be a scalar (1D problem) or an array whose last axis holds the vector components.
+    ``slip_velocity`` may be a scalar (1D problem) or an array whose last axis holds the vector components;
+    ``hindrance_factor`` as in :func:`drag_speed_product`.
     """
     w = np.asarray(slip_velocity, dtype=float)
     speed = np.abs(w) if w.ndim == 0 else np.linalg.norm(w, axis=-1, keepdims=True)
     if w.ndim > 0 and np.ndim(phi) > 0:
         phi = np.asarray(phi)[..., None]
-    return 0.5 * rho_f * (np.pi * d**2 / 4.0) * drag_speed_product(speed, d, nu_f, phi, law) * w
+    if w.ndim > 0 and hindrance_factor is not None and np.ndim(hindrance_factor) > 0:
+        hindrance_factor = np.asarray(hindrance_factor)[..., None]
+    return 0.5 * rho_f * (np.pi * d**2 / 4.0) * drag_speed_product(speed, d, nu_f, phi, law,
+                                                                  hindrance_factor=hindrance_factor) * w
 
 
 def drag_coupling_coefficient(phi, slip_speed, d, rho_f, nu_f, law: DragLaw = PAPER_DRAG):
