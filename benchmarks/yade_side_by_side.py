@@ -11,7 +11,8 @@ mixing-length phi_max, the end time), makes it run headless to the end, and runs
         --end 30 --average-from 12 --phi-max 0.61
 
 Writes ``OUT/yade_summary.json`` (theta and Qs* means with block standard errors over the averaging
-window, the wall time and wall s per simulated s) and ``OUT/yade_profiles.npz`` (time-averaged phi(z),
+window, the wall and CPU time and their ratio to the simulated time: CPU time is the figure to compare on a
+loaded machine, YADE running on one thread) and ``OUT/yade_profiles.npz`` (time-averaged phi(z),
 v_p(z) on YADE's grid, z in m from YADE's reference level zRef). ``--compare RUN`` sets a bedload run's
 ``profiles.nc`` beside it: RMS of the phi and v_p differences with both profiles aligned on their bed
 surface (the highest elevation where phi = 0.3).
@@ -23,6 +24,7 @@ import argparse
 import json
 import math
 import re
+import resource
 import subprocess
 import sys
 import tempfile
@@ -176,10 +178,13 @@ def main(argv=None) -> int:
         with tempfile.NamedTemporaryFile("w", suffix=".py", dir=out, delete=False) as handle:
             handle.write(script)
         started = time.perf_counter()
+        cpu_before = resource.getrusage(resource.RUSAGE_CHILDREN)
         with open(log, "w") as stdout:
             subprocess.run(["yade", "-n", "-j1", "-x", handle.name], stdout=stdout, stderr=subprocess.STDOUT,
                            check=True, env={"MPLBACKEND": "Agg", "PATH": "/usr/bin:/bin", "HOME": "/tmp"})
         wall = time.perf_counter() - started
+        usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (usage.ru_utime - cpu_before.ru_utime) + (usage.ru_stime - cpu_before.ru_stime)
     rows = [line.split()[1:4] for line in log.read_text().splitlines() if line.startswith("SHIELDS")]
     series = np.array(rows, dtype=float)
     t, theta, qs = series.T
@@ -195,6 +200,8 @@ def main(argv=None) -> int:
     if wall is not None:
         summary["wall_s"] = wall
         summary["wall_per_simulated_s"] = wall / args.end
+        summary["cpu_s"] = cpu
+        summary["cpu_per_simulated_s"] = cpu / args.end
     if args.compare:
         summary["comparison"] = compare(profiles, args.compare, d)
     np.savez(out / "yade_profiles.npz", **{k: v for k, v in profiles.items() if k != "samples"})
