@@ -24,10 +24,12 @@ def test_r2d6s2_derived_numbers():
     assert d.density_ratio_minus_one == pytest.approx(1.5)
     assert d.particle_mass == pytest.approx(2500 * math.pi * 0.006**3 / 6)
     assert case.cell_size == pytest.approx((0.18, 0.18))
-    # rigid-grain rule: k_n = 1e4 * (rho_p - rho_f) g cos(a) phi N d * d
+    # the paper's (YADE's) contact: two rigid-grain springs 1e4 (rho_p - rho_f) g cos(a) phi N d * d in
+    # series, stepped at 0.156 t_c
     p_max = 1500 * 9.81 * math.cos(0.05) * 0.61 * case.channel.mobile_layers * 0.006
-    assert d.rigid_stiffness == pytest.approx(1e4 * p_max * 0.006)
-    assert d.dem_time_step == pytest.approx(0.1 * math.pi * math.sqrt(0.5 * d.particle_mass / d.stiffness))
+    assert d.rigid_stiffness == pytest.approx(0.5 * 1e4 * p_max * 0.006)
+    assert d.stiffness == pytest.approx(16137, rel=1e-3)              # issue 11's figure for r2d6s2 grains
+    assert d.dem_time_step == pytest.approx(0.156 * math.pi * math.sqrt(0.5 * d.particle_mass / d.stiffness))
     assert d.shields_estimate == pytest.approx(math.sin(0.05) * 17.5 / 1.5)
     assert case.free_surface == pytest.approx(0.003 + (case.channel.mobile_layers + 17.5) * 0.006)
 

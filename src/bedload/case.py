@@ -62,9 +62,12 @@ class Particles(_Section):
     friction: float = Field(0.4, ge=0, le=10.0, description="Coulomb contact friction mu_p (-)")
     stiffness: Stiffness | None = Field(None, gt=0, description="normal contact stiffness k_n (N/m); "
                                         "default from the rigid-grain rule")
-    rigidity: float = Field(1e4, ge=10.0, le=1e9, description="rigid-grain factor: k_n = rigidity * P_max * d")
-    time_step_fraction: float = Field(0.1, gt=0, le=0.5, description="DEM step as a fraction of the contact "
-                                      "duration t_c = pi sqrt(m_eff/k_n)")
+    rigidity: float = Field(5e3, ge=10.0, le=1e9, description="rigid-grain factor: k_n = rigidity * P_max * d; "
+                            "5e3 is the contact stiffness of the paper's YADE runs (two springs of the rigid-grain "
+                            "rule 1e4 P_max d in series); docs/dem.md has the sensitivity runs")
+    time_step_fraction: float = Field(0.156, gt=0, le=0.5, description="DEM step as a fraction of the contact "
+                                      "duration t_c = pi sqrt(m_eff/k_n); 0.156 = YADE's 0.7 sqrt(m/K), as "
+                                      "the paper's runs")
 
 
 class Fluid(_Section):
