@@ -96,7 +96,7 @@ def main(argv=None) -> int:
         z_d, phi = y["z_d"], y["phi"]
         surface = bed_surface(z_d, phi)
         axes[0].plot(phi, z_d - surface, "k--", label="YADE")
-        axes[1].plot(y["vx_p"], z_d - surface, "k--", label="YADE")
+        axes[1].plot(np.where(phi > 1e-3, y["vx_p"], np.nan), z_d - surface, "k--", label="YADE")
     for ax, (_, title) in zip(axes, panels):
         ax.set_xlabel(title)
         ax.axhline(0.0, color="0.7", lw=0.5)
