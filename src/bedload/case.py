@@ -23,7 +23,7 @@ import tomli_w
 from annotated_types import Ge, Gt, Le, Lt
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
 
-from bedload.constants import GRAVITY, VON_KARMAN, tilted_gravity
+from bedload.constants import GRAVITY, ROUGH_BOTTOM_RELIEF, VON_KARMAN, tilted_gravity
 from bedload.errors import InputError
 from bedload.laws.drag import DragLaw, settling_velocity
 from bedload.laws.rheology import JOP_CLASSICAL, PAPER_BEDLOAD, Rheology
@@ -178,6 +178,11 @@ class Case(_Section):
     def rough_bottom_level(self) -> float:
         """z_r = d/2: the reference plane of the fixed rough bottom's sphere centres (m)."""
         return 0.5 * self.d
+
+    @property
+    def rough_bottom_top(self) -> float:
+        """The top of the highest fixed rough-bottom spheres, z_r + (ROUGH_BOTTOM_RELIEF + 1/2) d (m)."""
+        return self.rough_bottom_level + (ROUGH_BOTTOM_RELIEF + 0.5) * self.d
 
     @property
     def bed_top(self) -> float:

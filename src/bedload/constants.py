@@ -8,6 +8,11 @@ GRAVITY = 9.81
 VON_KARMAN = 0.41
 """von Karman constant kappa (-), paper eq. (mixingLength)."""
 
+ROUGH_BOTTOM_RELIEF = 0.35
+"""Half-range of the heights of the fixed rough-bottom sphere centres, in d: uniform in d/2 +- 0.35 d. A
+nearly flat fixed layer (+-0.1 d) left a horizontal gap without grain centres under the first mobile layer,
+where the fluid ran at 0.4-1 m/s and light grains (s - 1 = 0.375) slid over the bottom (docs/dem.md)."""
+
 
 def tilted_gravity(slope: float, g: float = GRAVITY) -> tuple[float, float, float]:
     """Gravity (m/s^2) in the frame of a cell tilted by ``slope`` (rad): x down the slope, z wall-normal,

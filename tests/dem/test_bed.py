@@ -16,7 +16,8 @@ def test_rough_bottom_leaves_no_hole(rng):
     tree = cKDTree(bottom[:, :2], boxsize=cell)
     distance, _ = tree.query(probe)
     assert distance.max() < 0.9 * D  # a grain (diameter d) cannot reach the plane of the centres
-    assert np.all(np.abs(bottom[:, 2] - 0.5 * D) <= 0.1 * D)
+    assert np.all(np.abs(bottom[:, 2] - 0.5 * D) <= 0.35 * D)
+    assert np.ptp(bottom[:, 2]) > 0.6 * D     # a real relief: no flat layer of centres
 
 
 def test_solid_fraction_profile_is_exact_for_a_slab_of_spheres():
@@ -33,7 +34,7 @@ def test_deposited_bed():
     x = bed.system.positions.numpy()
     fixed = bed.system.fixed.numpy().astype(bool)
     assert 0.54 < bed.packing_fraction < 0.64
-    assert np.all(x[~fixed, 2] > 0.9 * D)  # nobody fell through the bottom (fixed centres: 0.4-0.6 d)
+    assert np.all(x[~fixed, 2] > 0.65 * D)  # nobody fell through the bottom (fixed centres: 0.15-0.85 d)
     layers = 300 * (np.pi / 6 * D**3) / (p.cell_x * p.cell_y * bed.packing_fraction)
     assert bed.bed_top == pytest.approx(D + layers, abs=1.0 * D)
     assert bed.system.max_overlap() < 0.01

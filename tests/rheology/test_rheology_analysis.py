@@ -22,7 +22,7 @@ def synthetic():
 def interior(truth, margin_d=0.5):
     """Slices of the dense part away from the grid ends and the top of the phi profile."""
     z = truth["z"]
-    return (z > 1.2 * truth["d"]) & (z < truth["big_h"] - margin_d * truth["d"]) & (truth["phi"] >= PHI_MIN)
+    return (z > 1.5 * truth["d"]) & (z < truth["big_h"] - margin_d * truth["d"]) & (truth["phi"] >= PHI_MIN)
 
 
 def test_stresses_are_the_sum_of_kinetic_and_contact_parts(synthetic):
@@ -72,7 +72,7 @@ def test_slices_inside_the_fixed_rough_bottom_are_masked(synthetic):
     the rough bottom (z_r + 0.6 d), and finite just above it."""
     case, _, truth, out = synthetic
     z = truth["z"]
-    rough_top = case.rough_bottom_level + 0.6 * case.d
+    rough_top = case.rough_bottom_top
     below = z < rough_top
     assert below.sum() > 5
     for name in ("mu", "I_dry", "I_turb"):
@@ -92,7 +92,7 @@ def test_upper_integral_of_a_linear_profile():
 
 def test_momentum_balance_closes_for_an_exact_profile(synthetic):
     case, _, truth, out = synthetic
-    valid = truth["z"] >= case.rough_bottom_level + 0.6 * case.d
+    valid = truth["z"] >= case.rough_bottom_top
     np.testing.assert_allclose(out["momentum_slope_term"], truth["slope_term"], rtol=2e-5)
     rel = np.abs(out["momentum_relative_residual"].values[valid])
     assert rel.max() < 2e-5, rel.max()

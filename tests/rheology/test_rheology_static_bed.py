@@ -56,7 +56,7 @@ def static_bed():
 def _bulk(b):
     z = b["grid"].centres
     top = z[np.flatnonzero(b["phi"] > 0.3).max()]
-    return (z > 1.5 * D) & (z < top - 1.5 * D), top
+    return (z > 2.0 * D) & (z < top - 1.5 * D), top   # above the fixed spheres (tops up to 1.35 d)
 
 
 def _running_mean(values, n=30):

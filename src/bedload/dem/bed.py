@@ -8,6 +8,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from bedload.constants import ROUGH_BOTTOM_RELIEF
 from bedload.dem.kernels import KERNELS
 from bedload.dem.params import DemParams
 from bedload.dem.system import ParticleSystem
@@ -34,13 +35,14 @@ class DepositedBed:
     n_fixed: int
 
 
-def rough_bottom(cell_x: float, cell_y: float, diameter: float, rng: np.random.Generator, spacing: float = 0.75) -> np.ndarray:
+def rough_bottom(cell_x: float, cell_y: float, diameter: float, rng: np.random.Generator, spacing: float = 0.75,
+                 relief: float = ROUGH_BOTTOM_RELIEF) -> np.ndarray:
     """Centres (M, 3) of one layer of fixed spheres covering the periodic cell, z near d/2.
 
     Random sequential addition of candidate points on a fine grid (0.1 d, visited in random order) with
     the minimum horizontal distance ``spacing * d``: when it ends every point of the plane is within
     ``spacing * d + 0.07 d < d`` of a centre, so no grain can pass between them. The heights are uniform
-    in d/2 +- 0.1 d (fixed grains do not interact, so they may overlap)."""
+    in d/2 +- ``relief`` d (fixed grains do not interact, so they may overlap)."""
     s_min = spacing * diameter
     nx_c, ny_c = max(1, int(cell_x // s_min)), max(1, int(cell_y // s_min))
     wx, wy = cell_x / nx_c, cell_y / ny_c
@@ -70,7 +72,7 @@ def rough_bottom(cell_x: float, cell_y: float, diameter: float, rng: np.random.G
             cells.setdefault((cx, cy), []).append(len(accepted))
             accepted.append((px, py))
     xy = np.array(accepted)
-    z = diameter * (0.5 + rng.uniform(-0.1, 0.1, len(xy)))
+    z = diameter * (0.5 + rng.uniform(-relief, relief, len(xy)))
     return np.column_stack([xy, z])
 
 

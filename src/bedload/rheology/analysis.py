@@ -288,7 +288,7 @@ def analyze_profiles(profiles: xr.Dataset, case: Case | None = None, *, phi_min:
 
     gamma, gamma_se = shear_rate_profile(z, profiles["vx_p"].values, _se_or_nan(profiles, "vx_p", shape),
                                          window=shear_window * d)
-    rough_top = case.rough_bottom_level + 0.6 * d
+    rough_top = case.rough_bottom_top
     # inside the fixed rough bottom the slices hold overlapping fixed spheres (phi up to ~0.8) and the
     # stresses end on them: no rheology there
     valid = (phi >= phi_min) & (p > 0) & np.isfinite(p) & (z >= rough_top)
