@@ -281,6 +281,8 @@ def test_shields_burst_stops_the_run_with_its_state(tmp_path):
     check.act(sim)                                   # a healthy period passes
     assert sim.shields_number() < limit
     sim.last["reynolds_stress_faces"] = sim.last["reynolds_stress_faces"] * (1.01 * limit / sim.shields_number())
+    check.act(sim)                                   # inside the start-up transient: tolerated
+    sim.period = int(round(case.numerics.burst_check_start / case.numerics.fluid_period))
     with pytest.raises(SimulationError, match=r"Shields number .* left the physical range"):
         check.act(sim)
     assert (tmp_path / "failed_checkpoint.npz").exists()

@@ -117,6 +117,9 @@ class Numerics(_Section):
                                        "mu_p 0.4-0.5 leaves it at 0.58, see docs/dem.md)")
     max_shields_factor: float = Field(3.0, ge=1.0, le=1e6, description="the run stops (state saved) when "
                                       "theta exceeds this times the clear-water (depth-slope) Shields number (-)")
+    burst_check_start: Time = Field(1.0, ge=0, le=1e7, description="coupled time after which the Shields "
+                                    "bound applies (s): the first fraction of a second after the spin-up is a "
+                                    "transient in which the fluid decelerates while the grains start moving")
 
 
 class RheologySection(_Section):

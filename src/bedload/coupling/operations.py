@@ -146,9 +146,13 @@ class HealthCheck(Operation):
     Shields number leaves the physical range: above ``numerics.max_shields_factor`` times the clear-water
     (depth-slope) Shields number of the case, or not finite.
 
-    The grains can only slow the flow, so max R_xz stays at or below the clear-water value (the spin-up over
-    the still bed gives ~0.8-0.9 of it); a fluid update that returns several times that is a numerical
-    burst, not transport. The check looks at theta only: Qs* is legitimately intermittent near the threshold.
+    In a steady state the grains can only slow the flow, so max R_xz stays near or below the clear-water
+    value (the spin-up over the still bed gives ~0.8-0.9 of it); a fluid update that returns several times
+    that is a numerical burst, not transport. Right after the spin-up the fluid decelerates while the grains
+    start to move, and in a thin bed theta can then transiently reach ~3x that value (a 4 d x 4 d cell with
+    3 layers: 1.07 at 0.1 s, back to 0.45 by 1 s), so the bound applies from
+    ``numerics.burst_check_start`` (1 s) on; a non-finite theta stops the run at any time. The check
+    looks at theta only: Qs* is legitimately intermittent near the threshold.
     """
 
     trigger = Periodic(1)
@@ -171,7 +175,7 @@ class HealthCheck(Operation):
         if bad.any():
             p = int(np.flatnonzero(bad)[0])
             problem = f"non-finite position or velocity of particle {p}"
-        elif not (math.isfinite(theta) and theta <= limit):
+        elif not math.isfinite(theta) or (theta > limit and sim.time >= sim.case.numerics.burst_check_start):
             problem = (f"Shields number {theta:.4g} left the physical range (limit {limit:.4g} = "
                        f"numerics.max_shields_factor x the clear-water value): a numerical burst")
         else:
