@@ -20,23 +20,13 @@ import numpy as np
 import xarray as xr
 
 from bedload.case import case_from_dict
+from bedload.coarse import bed_surface
 from bedload.fluid.column import mixing_length
-
-SURFACE_PHI = 0.3
-
-
-def literal_mixing_length(z, phi, phi_max=0.61, kappa=0.41):
-    """bedload 0.1's closure: the integral of the raw phi clipped at phi_max."""
-    damping = (phi_max - np.minimum(phi, phi_max)) / phi_max
-    return kappa * np.concatenate(([0.0], np.cumsum(0.5 * (damping[1:] + damping[:-1]) * np.diff(z))))
+from coupling_stability import literal_mixing_length   # bedload 0.1's closure, one copy
 
 
-def bed_surface(z, phi, level=SURFACE_PHI):
-    above = np.flatnonzero(phi >= level)
-    k = int(above[-1])
-    if k + 1 >= z.size:
-        return float(z[k])
-    return float(z[k] + (phi[k] - level) / (phi[k] - phi[k + 1]) * (z[k + 1] - z[k]))
+
+
 
 
 def load(spec: str):

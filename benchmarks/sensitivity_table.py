@@ -15,13 +15,9 @@ import numpy as np
 import xarray as xr
 
 from bedload.case import case_from_dict
+from bedload.coarse import bed_surface
 
-SURFACE_PHI = 0.3
 
-
-def bed_surface(z, phi, level=SURFACE_PHI):
-    k = int(np.flatnonzero(phi >= level)[-1])
-    return float(z[k] + (phi[k] - level) / (phi[k] - phi[k + 1]) * (z[k + 1] - z[k]))
 
 
 def load(spec):

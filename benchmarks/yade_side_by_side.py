@@ -34,9 +34,10 @@ from pathlib import Path
 
 import numpy as np
 
+from bedload.coarse import bed_surface
+
 EXAMPLE = Path("/usr/share/doc/yade/examples/FluidCouplingVANS1D/twoWayCoupling/"
                "sedimentTransportExample_1DRANSCoupling.py")
-SURFACE_PHI = 0.3
 
 
 def patched_example(source: str, case: dict, phi_max: float, end_time: float, out: Path) -> str:
@@ -119,15 +120,6 @@ def _numpy_names() -> dict:
     return {"array": np.array, "zeros": np.zeros, "float64": np.float64, "inf": np.inf, "nan": np.nan}
 
 
-def bed_surface(z: np.ndarray, phi: np.ndarray, level: float = SURFACE_PHI) -> float:
-    """Highest elevation where phi crosses ``level`` going down from the top (linear interpolation)."""
-    above = np.flatnonzero(phi >= level)
-    if above.size == 0:
-        return float("nan")
-    k = int(above[-1])
-    if k + 1 >= z.size:
-        return float(z[k])
-    return float(z[k] + (phi[k] - level) / (phi[k] - phi[k + 1]) * (z[k + 1] - z[k]))
 
 
 def compare(yade: dict, run_dir: Path, d: float) -> dict:

@@ -10,6 +10,7 @@ Formulas, sign conventions and references: docs/coarse.md.
 from .slices import (
     SliceGrid,
     SlicedVolumes,
+    bed_surface,
     force_density,
     slice_volume_of_sphere,
     sliced_volumes,
@@ -37,6 +38,7 @@ __all__ = [
     "volume_fraction",
     "solid_average",
     "force_density",
+    "bed_surface",
     "ContactStress",
     "kinetic_stress",
     "contact_stress",

@@ -29,6 +29,7 @@ __all__ = [
     "volume_fraction",
     "solid_average",
     "force_density",
+    "bed_surface",
 ]
 
 
@@ -272,3 +273,17 @@ def force_density(weights: SlicedVolumes, forces) -> np.ndarray:
     particles inside the grid, to round-off. forces: (N,) or (N, ...).
     """
     return weights.scatter(weights.fractions, np.asarray(forces, dtype=float)) / weights.grid.slice_volume
+
+
+def bed_surface(z, phi, level: float = 0.3) -> float:
+    """The bed surface of a phi profile: the highest elevation (units of ``z``) where phi crosses ``level``
+    going down from the top, linearly interpolated; NaN if phi never reaches it. Used to align profiles of
+    different runs (and of YADE's) on their beds."""
+    z, phi = np.asarray(z, dtype=float), np.asarray(phi, dtype=float)
+    above = np.flatnonzero(phi >= level)
+    if above.size == 0:
+        return float("nan")
+    k = int(above[-1])
+    if k + 1 >= z.size:
+        return float(z[k])
+    return float(z[k] + (phi[k] - level) / (phi[k] - phi[k + 1]) * (z[k + 1] - z[k]))

@@ -162,9 +162,9 @@ class HealthCheck(Operation):
         self.max_shields = max_shields
 
     def shields_limit(self, sim) -> float:
-        if self.max_shields is not None:
-            return self.max_shields
-        return sim.case.numerics.max_shields_factor * sim.case.derived().shields_estimate
+        if self.max_shields is None:          # the case's bound, derived once
+            self.max_shields = sim.case.numerics.max_shields_factor * sim.case.derived().shields_estimate
+        return self.max_shields
 
     def act(self, sim):
         pos, vel = sim.last["positions"], sim.last["velocities"]
