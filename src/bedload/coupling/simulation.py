@@ -43,16 +43,27 @@ PHI_CAP = 0.9
 overlap one another, so their slices can exceed any packing; the cap keeps (1 - phi)^-n finite there."""
 
 
+COUPLED_SKIN = 0.3
+"""Verlet skin of the coupled runs (/ d). The lists are rebuilt as soon as one grain has moved half the skin,
+and in a coupled run the saltating grains at the bed surface cover the DEM's default 0.1 d / 2 in about 5
+steps (el_h9: a rebuild every 4.4 steps, half of the step's cost); with 0.3 d a rebuild comes every 12
+steps for 1.4x more Verlet entries, which cost little since only touching pairs do the contact's work
+(el_h9: 25 % less CPU per step, flat from 0.3 to 0.6 d; docs/commands/bench.md). The skin decides only
+which pairs are watched, never a force: trajectories are the same to the bit."""
+
+
 def dem_params(case: Case):
-    """The DEM parameters of a case (stiffness from the case or the rigid-grain rule)."""
+    """The DEM parameters of a case (stiffness from the case or the rigid-grain rule; skin COUPLED_SKIN d,
+    or less where the cell is too small for it)."""
     from bedload.dem import DemParams
 
     derived = case.derived()
     lx, ly = case.cell_size
     p = case.particles
+    skin = max(min(COUPLED_SKIN * p.diameter, min(lx, ly) / 3.0 - p.diameter), 0.1 * p.diameter)
     return DemParams(diameter=p.diameter, density=p.density, restitution=p.restitution, friction=p.friction,
                      stiffness_n=derived.stiffness, time_step=None, gravity=case.gravity_vector,
-                     cell_x=lx, cell_y=ly, step_fraction=p.time_step_fraction)
+                     cell_x=lx, cell_y=ly, step_fraction=p.time_step_fraction, skin=skin)
 
 
 class CoupledSimulation:

@@ -50,19 +50,17 @@ def dem_kernels(real) -> SimpleNamespace:
         return wp.vec3i(cx, cy, cz)
 
     @wp.func
-    def insert_sorted(nb_tmp: wp.array2d(dtype=wp.int32), i: int, count: int, j: int, overflow: wp.array(dtype=wp.int32)) -> int:
-        """Insert ``j`` into row ``i`` of ``nb_tmp`` (``count`` entries, ascending); returns the new count."""
-        if count == nb_tmp.shape[1]:
-            overflow[0] = 1
-            return count
-        k = int(count)
-        while k > 0:
-            if nb_tmp[i, k - 1] < j:
-                break
-            nb_tmp[i, k] = nb_tmp[i, k - 1]
-            k = k - 1
-        nb_tmp[i, k] = j
-        return count + 1
+    def sort_row(nb_tmp: wp.array2d(dtype=wp.int32), i: int, count: int):
+        """Sort the first ``count`` entries of row ``i`` of ``nb_tmp`` ascending (insertion sort: rows are short)."""
+        for k in range(1, count):
+            j = nb_tmp[i, k]
+            m = int(k)
+            while m > 0:
+                if nb_tmp[i, m - 1] < j:
+                    break
+                nb_tmp[i, m] = nb_tmp[i, m - 1]
+                m = m - 1
+            nb_tmp[i, m] = j
 
     @wp.func
     def old_slot_up(nb: wp.array2d(dtype=wp.int32), i: int, old_count: int, m: int, j: int) -> int:
@@ -182,6 +180,7 @@ def dem_kernels(real) -> SimpleNamespace:
             return
         ri = radius[i] + skin
         c = cell_of(xi, inv_w, z0, dims)
+        cap = nb.shape[1]
         count = int(0)
         for ox in range(wp.min(3, dims[0])):
             cx = wrap_index(c[0] - 1 + ox, dims[0])
@@ -192,12 +191,20 @@ def dem_kernels(real) -> SimpleNamespace:
                     if cz >= 0 and cz < dims[2]:
                         j = heads[(cz * dims[1] + cy) * dims[0] + cx]
                         while j >= 0:
-                            if j > i or fixed[j] != 0:
-                                b = minimum_image(x[j] - xi, lx, ly)
-                                reach = ri + radius[j]
-                                if wp.dot(b, b) < reach * reach:
-                                    count = insert_sorted(nb_tmp, i, count, j, overflow)
+                            # every candidate is written to the next free slot and kept only if it belongs
+                            # to the row (a select, not a branch: about half the candidates fail each test,
+                            # unpredictably); slot ``cap`` of nb_tmp is the scratch slot of a full row
+                            b = minimum_image(x[j] - xi, lx, ly)
+                            reach = ri + radius[j]
+                            owned = wp.where(j > i, 1, wp.where(fixed[j] != 0, 1, 0))
+                            near = wp.where(wp.dot(b, b) < reach * reach, owned, 0)
+                            nb_tmp[i, wp.min(count, cap)] = j
+                            count = count + near
                             j = next_in_cell[j]
+        if count > cap:
+            overflow[0] = 1
+            count = cap
+        sort_row(nb_tmp, i, count)
         carry_springs(nb, nb_tmp, spring, i, nb_count[i], count)
         inv_mi = inv_mass[i]
         for k in range(count):

@@ -123,7 +123,7 @@ class ParticleSystem:
         self.reference = vec_array(positions)
         self.neighbor_count = wp.zeros(n, dtype=wp.int32, device=dev)
         self.neighbors = wp.zeros((n, maxnb), dtype=wp.int32, device=dev)
-        self._neighbors_tmp = wp.zeros((n, maxnb), dtype=wp.int32, device=dev)
+        self._neighbors_tmp = wp.zeros((n, maxnb + 1), dtype=wp.int32, device=dev)  # + the scratch slot
         self.springs = zeros_vec((n, maxnb))
         self._damping = wp.zeros((n, maxnb), dtype=getattr(wp, params.dtype), device=dev)  # c_n per pair
         self._next_in_cell = wp.zeros(n, dtype=wp.int32, device=dev)
@@ -157,6 +157,7 @@ class ParticleSystem:
         }
         state = {name: np.array(array.numpy(), copy=True) for name, array in arrays.items()}
         state["fixed"] = state["fixed"].astype(bool)
+        state["skin"] = np.array(self.params.skin)  # the skin the rows were built with (m)
         return state
 
     @classmethod
@@ -188,6 +189,10 @@ class ParticleSystem:
             ("rebuilds", system.rebuild_counter),
         ):
             array.assign(wp.array(np.ascontiguousarray(state[name]), dtype=array.dtype, device=system.device))
+        if "skin" not in state or float(state["skin"]) != params.skin:
+            # rows built with another skin (or by an older version) are not safe for this one's drift
+            # criterion: rebuild them at the next step (the lists decide no force, so nothing else changes)
+            system.rebuild_flag.fill_(1)
         system._fill_damping()
         return system
 
