@@ -340,13 +340,35 @@ def dem_kernels(real) -> SimpleNamespace:
             status[0] = 1
 
     @wp.kernel
+    def count_touching(
+        x: wp.array(dtype=vec3),
+        radius: wp.array(dtype=real),
+        nb_count: wp.array(dtype=wp.int32),
+        nb: wp.array2d(dtype=wp.int32),
+        lx: real,
+        ly: real,
+        touching: wp.array(dtype=wp.int32),
+    ):
+        """The number of touching pairs in the row of grain i (for :func:`contact_report`'s offsets)."""
+        i = wp.tid()
+        xi = x[i]
+        ri = radius[i]
+        count = int(0)
+        for k in range(nb_count[i]):
+            j = nb[i, k]
+            b = minimum_image(x[j] - xi, lx, ly)
+            reach = ri + radius[j]
+            if wp.dot(b, b) < reach * reach:
+                count = count + 1
+        touching[i] = count
+
+    @wp.kernel
     def contact_report(
         x: wp.array(dtype=vec3),
         v: wp.array(dtype=vec3),
         w: wp.array(dtype=vec3),
         radius: wp.array(dtype=real),
         inv_mass: wp.array(dtype=real),
-        fixed: wp.array(dtype=wp.int32),
         nb_count: wp.array(dtype=wp.int32),
         nb: wp.array2d(dtype=wp.int32),
         spring: wp.array2d(dtype=vec3),
@@ -357,32 +379,33 @@ def dem_kernels(real) -> SimpleNamespace:
         k_t: real,
         mu: real,
         dt: real,
-        out_force: wp.array2d(dtype=vec3),
-        out_branch: wp.array2d(dtype=vec3),
-        out_overlap: wp.array2d(dtype=real),
-        out_owner: wp.array2d(dtype=wp.int32),
+        offset: wp.array(dtype=wp.int32),
+        out_j: wp.array(dtype=wp.int32),
+        out_force: wp.array(dtype=vec3),
+        out_branch: wp.array(dtype=vec3),
+        out_overlap: wp.array(dtype=real),
     ):
-        """Per row slot: the force on i by j that the next step applies, the branch vector and the overlap
-        (negative when apart); ``out_owner`` is 1 for touching pairs."""
-        i, k = wp.tid()
-        out_owner[i, k] = 0
-        out_overlap[i, k] = real(-1.0)
-        if k >= nb_count[i]:
-            return
-        j = nb[i, k]
-        b = minimum_image(x[j] - x[i], lx, ly)
-        reach = radius[i] + radius[j]
-        d2 = wp.dot(b, b)
-        out_branch[i, k] = b
-        out_overlap[i, k] = reach - wp.sqrt(d2)
-        if d2 >= reach * reach:
-            return
-        c_n = pair_damping(inv_mass[i], inv_mass[j], k_n, zeta)
-        fc, tc, tc_j, s = contact_response(
-            b, d2, radius[i], radius[j], v[i], v[j], w[i], w[j], spring[i, k], k_n, c_n, k_t, mu, dt
-        )
-        out_force[i, k] = fc
-        out_owner[i, k] = 1
+        """The touching pairs of row i, written from ``offset[i]`` on in row order: the partner j, the force
+        on i by j that the next step applies (N), the branch vector (m) and the overlap (m)."""
+        i = wp.tid()
+        m = offset[i]
+        xi = x[i]
+        ri = radius[i]
+        for k in range(nb_count[i]):
+            j = nb[i, k]
+            b = minimum_image(x[j] - xi, lx, ly)
+            reach = ri + radius[j]
+            d2 = wp.dot(b, b)
+            if d2 < reach * reach:
+                c_n = pair_damping(inv_mass[i], inv_mass[j], k_n, zeta)
+                fc, tc, tc_j, s = contact_response(
+                    b, d2, ri, radius[j], v[i], v[j], w[i], w[j], spring[i, k], k_n, c_n, k_t, mu, dt
+                )
+                out_j[m] = j
+                out_force[m] = fc
+                out_branch[m] = b
+                out_overlap[m] = reach - wp.sqrt(d2)
+                m = m + 1
 
     @wp.kernel
     def linear_drag(v: wp.array(dtype=vec3), inv_mass: wp.array(dtype=real), rate: real, f: wp.array(dtype=vec3)):
@@ -401,6 +424,7 @@ def dem_kernels(real) -> SimpleNamespace:
         fill_damping=fill_damping,
         contact_forces=contact_forces,
         integrate=integrate,
+        count_touching=count_touching,
         contact_report=contact_report,
     )
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Callable
 
 import numpy as np
@@ -133,6 +134,7 @@ class ParticleSystem:
         self.rebuild_counter = wp.zeros(1, dtype=wp.int64, device=dev)
         self._hooks: list[Callable[[ParticleSystem], None]] = []
         self._graphs: dict[tuple, object] = {}
+        self._report = None  # buffers of contacts()
         self._grid: _Grid | None = None
         self._heads = None
         self._regrid(positions[:, 2].min(), positions[:, 2].max())
@@ -366,33 +368,44 @@ class ParticleSystem:
             )
 
     def contacts(self) -> Contacts:
-        """The touching pairs with their forces, branch vectors and contact points (numpy arrays)."""
-        n, maxnb, dev, vec3 = self.n, self.params.max_neighbors, self.device, self._k.vec3
-        force = wp.zeros((n, maxnb), dtype=vec3, device=dev)
-        branch = wp.zeros((n, maxnb), dtype=vec3, device=dev)
-        overlap = wp.zeros((n, maxnb), dtype=getattr(wp, self.params.dtype), device=dev)
-        owner = wp.zeros((n, maxnb), dtype=wp.int32, device=dev)
+        """The touching pairs with their forces, branch vectors and contact points (numpy arrays), in row
+        order (i ascending, then j ascending)."""
+        n, dev, vec3 = self.n, self.device, self._k.vec3
+        real = getattr(wp, self.params.dtype)
+        if self._report is None:  # buffers kept between calls (a run samples its contacts every period)
+            slots = n * self.params.max_neighbors
+            self._report = SimpleNamespace(
+                touching=wp.zeros(n, dtype=wp.int32, device=dev), offset=wp.zeros(n, dtype=wp.int32, device=dev),
+                j=wp.zeros(slots, dtype=wp.int32, device=dev), force=wp.zeros(slots, dtype=vec3, device=dev),
+                branch=wp.zeros(slots, dtype=vec3, device=dev), overlap=wp.zeros(slots, dtype=real, device=dev))
+        out = self._report
+        lx, ly = self._law_inputs[:2]
+        wp.launch(self._k.count_touching, dim=n, device=dev,
+                  inputs=[self.positions, self.radii, self.neighbor_count, self.neighbors, lx, ly, out.touching])
+        counts = out.touching.numpy()
+        starts = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int32)
+        m = int(counts.sum())
+        out.offset.assign(wp.array(starts, dtype=wp.int32, device=dev))
         wp.launch(
             self._k.contact_report,
-            dim=(n, maxnb),
+            dim=n,
             inputs=[
                 self.positions, self.velocities, self.angular_velocities, self.radii, self.inv_mass,
-                self.fixed, self.neighbor_count, self.neighbors, self.springs, *self._law_inputs,
-                force, branch, overlap, owner,
+                self.neighbor_count, self.neighbors, self.springs, *self._law_inputs, out.offset,
+                out.j, out.force, out.branch, out.overlap,
             ],
             device=dev,
         )
-        mask = owner.numpy().astype(bool)
-        rows, slots = np.nonzero(mask)
-        b = branch.numpy()[mask].astype(np.float64)
-        delta = overlap.numpy()[mask].astype(np.float64)
+        rows = np.repeat(np.arange(n), counts)
+        b = out.branch.numpy()[:m].astype(np.float64)
+        delta = out.overlap.numpy()[:m].astype(np.float64)
         x = self.positions.numpy()[rows].astype(np.float64)
         r = self.radii.numpy()[rows].astype(np.float64)
         unit = b / np.linalg.norm(b, axis=1)[:, None]
         return Contacts(
             i=rows.astype(np.int64),
-            j=self.neighbors.numpy()[rows, slots].astype(np.int64),
-            force=force.numpy()[mask].astype(np.float64),
+            j=out.j.numpy()[:m].astype(np.int64),
+            force=out.force.numpy()[:m].astype(np.float64),
             branch=b,
             contact_point=x + (r - 0.5 * delta)[:, None] * unit,
             overlap=delta,
