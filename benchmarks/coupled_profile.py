@@ -110,12 +110,12 @@ def kernel_parts(sim) -> dict:
         s.torque.zero_()
         s.external_force.zero_()
 
-    parts = {"contact_forces": graph_ns(s, [s._forces], after=clear)}
+    rebuild = [(raise_flag, 1, [s.rebuild_flag]), *s._rebuild]
+    parts = {"rebuild_once": graph_ns(s, rebuild, reps=5)}  # first: the rows then have the system's skin
+    parts["contact_forces"] = graph_ns(s, [s._forces], after=clear)
     hooks = hook_launches(s)
     if hooks:
         parts["force_hooks"] = graph_ns(s, hooks, after=clear)
-    rebuild = [(raise_flag, 1, [s.rebuild_flag]), *s._rebuild]
-    parts["rebuild_once"] = graph_ns(s, rebuild, reps=5)
     # the velocity update moves the grains (free fall without the contacts: a few um per graph): last
     parts["integrate"] = graph_ns(s, s._integrate if isinstance(s._integrate, list) else [s._integrate], reps=5)
     return parts
@@ -182,6 +182,7 @@ def main() -> None:
     parser.add_argument("--spinup", type=float, default=0.5)
     parser.add_argument("--periods", type=int, default=20)
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--kernels-only", action="store_true", help="only the kernels, then stop")
     parser.add_argument("--skin", type=float, default=None, help="skin (/ d) of the DEM instead of the case's")
     parser.add_argument("--skins", type=float, nargs="*", default=None, help="skins (/ d) to sweep, then stop")
     args = parser.parse_args()
@@ -205,15 +206,18 @@ def main() -> None:
             "verlet_entries_per_grain": float(s.neighbor_count.numpy().sum()) / s.n,
             "contacts_per_grain": len(contacts.i) / s.n,
             "skin_over_d": s.params.skin / s.params.diameter,
-            "longest_row": int(s.neighbor_count.numpy().max()),
         }
+        if args.kernels_only:
+            print(json.dumps(kernel_parts(sim)))
+            return
         if args.skins:
             for skin in args.skins:
                 ns, rate, entries = step_ns(sim, state, args.periods, True, skin * s.params.diameter)
                 print(f"skin {skin:.2f} d: {ns:.1f} ns/grain-step, {rate:.4f} rebuilds/step, "
                       f"{entries:.2f} Verlet entries/grain", flush=True)
             return
-        coupled, rebuild_rate, _ = step_ns(sim, state, args.periods, hooks=True)
+        coupled, rebuild_rate, entries = step_ns(sim, state, args.periods, hooks=True)
+        record["verlet_entries_per_grain"] = entries  # as the run builds its rows (the state's may be older)
         bare, _, _ = step_ns(sim, state, args.periods, hooks=False)
         record.update({"step_ns_coupled": coupled, "step_ns_without_hooks": bare,
                        "rebuilds_per_step": rebuild_rate})
