@@ -48,7 +48,7 @@ COUPLED_SKIN = 0.3
 and in a coupled run the saltating grains at the bed surface cover the DEM's default 0.1 d / 2 in about 5
 steps (el_h9: a rebuild every 4.4 steps, half of the step's cost); with 0.3 d a rebuild comes every 12
 steps for 1.4x more Verlet entries, which cost little since only touching pairs do the contact's work
-(el_h9: 25 % less CPU per step, flat from 0.3 to 0.6 d; docs/commands/bench.md). The skin decides only
+(el_h9: 28 % less CPU per step, flat from 0.3 to 0.6 d; docs/commands/bench.md). The skin decides only
 which pairs are watched, never a force: trajectories are the same to the bit."""
 
 
