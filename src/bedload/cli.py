@@ -152,9 +152,11 @@ def twophase(
     out: Path = typer.Option(..., "--out", help="Output directory."),
     shields: Optional[str] = typer.Option(None, "--shields", help="Sweep of target Shields numbers START:STOP:N "
                                           "(the water depth is found for each)."),
-    suspension: bool = typer.Option(False, "--suspension/--no-suspension",
-                                    help="Turbulent suspension through the drift velocity (experimental: "
-                                    "converges only near the threshold, see docs/twophase.md)."),
+    suspension: bool = typer.Option(True, "--suspension/--no-suspension",
+                                    help="The paper's model with the drift velocity (turbulent suspension; "
+                                    "default) or the bedload-only variant."),
+    compare: bool = typer.Option(False, "--compare-suspension",
+                                 help="Sweep both variants (needs --shields); sweep.csv has a suspension column."),
 ):
     """The Euler-Euler mu(I) two-phase model: one steady solution, or a Qs*(theta) sweep."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -165,6 +167,8 @@ def twophase(
     load_case(case_file)
     if shields:
         parse_shields_range(shields)
+    elif compare:
+        raise InputError("--compare-suspension needs a sweep (--shields START:STOP:N)")
     with Progress(TextColumn("[bold]sweep"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[last]}"),
                   TimeElapsedColumn(), console=err_console, disable=shields is None) as bar:
         task = bar.add_task("sweep", total=None, last="")
@@ -173,7 +177,8 @@ def twophase(
             bar.update(task, completed=i, total=n,
                        last=f"theta = {solution.shields:.3f}  Qs* = {solution.qs_star:.3g}")
 
-        written = run_command(case_file, out, shields=shields, progress=progress, suspension=suspension)
+        written = run_command(case_file, out, shields=shields, progress=progress, suspension=suspension,
+                              compare=compare)
     for name, path in written.items():
         console.print(f"  {name:<10} {path}")
 

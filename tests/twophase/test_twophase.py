@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -11,8 +12,15 @@ import xarray as xr
 from bedload.case import case_from_dict
 from bedload.errors import ConvergenceError
 from bedload.laws.rheology import PAPER_BEDLOAD
-from bedload.twophase import solve_steady as solve  # the solver (TwoPhaseSolution); twophase.solve gives a Dataset
-from bedload.twophase import sweep, water_depth_for_shields, write_profiles, write_sweep
+from bedload.twophase import solve_steady  # the solver (TwoPhaseSolution); twophase.solve gives a Dataset
+from bedload.twophase import sweep as sweep_any
+from bedload.twophase import water_depth_for_shields as depth_any
+from bedload.twophase import write_profiles, write_sweep
+
+# this module checks the bedload-only variant (its own solver); tests/twophase/test_drift.py the paper's model
+solve = functools.partial(solve_steady, suspension=False)
+sweep = functools.partial(sweep_any, suspension=False)
+water_depth_for_shields = functools.partial(depth_any, suspension=False)
 from bedload.twophase.rheology import (
     inertial_from_regularised_friction,
     regularised_friction,
@@ -169,12 +177,3 @@ def test_profiles_file(case, at_01, tmp_path):
     assert ds["z"].attrs["units"] == "m"
     assert float(ds["qs_star"]) == pytest.approx(sol.qs_star)
     ds.close()
-
-
-def test_suspension_term_runs_at_low_shields():
-    c = r2d6s2(water_depth=1.0)
-    plain = solve(c)
-    drift = solve(c, suspension=True)
-    assert drift.residual < 1e-8
-    assert np.max(drift.drift_velocity) > 0
-    assert 0.5 < drift.qs_star / plain.qs_star < 2.0

@@ -146,10 +146,15 @@ class FluidColumn:
             raise InputError("fluid column: beta must be >= 0")
         return phi, beta, vp
 
-    def _face_coefficients(self, phi):
-        """(1-phi) nu_f and the mixing-length factor c = (1-phi) l_m^2 on the faces."""
+    def mixing_length(self, phi) -> np.ndarray:
+        """l_m at the nodes (m) for the solid fraction ``phi`` at the nodes (:func:`mixing_length`)."""
+        return mixing_length(self.z, phi, self.mixing_phi_max, self.kappa)
+
+    def _face_coefficients(self, phi, lm=None):
+        """(1-phi) nu_f and the mixing-length factor c = (1-phi) l_m^2 on the faces (``lm``: l_m at the
+        nodes, default from ``phi``)."""
         phi_f = 0.5 * (phi[1:] + phi[:-1])
-        lm = mixing_length(self.z, phi, self.mixing_phi_max, self.kappa)
+        lm = self.mixing_length(phi) if lm is None else lm
         lm_f = 0.5 * (lm[1:] + lm[:-1])
         return (1.0 - phi_f) * self.nu_f, (1.0 - phi_f) * lm_f**2
 
@@ -166,14 +171,15 @@ class FluidColumn:
         return float(np.max(self.stresses(phi)[1]) / ((rho_p - self.rho_f) * self.g * d))
 
     # --- the implicit step -----------------------------------------------------------------------
-    def residual_and_jacobian(self, u, u_old, dt, phi, beta, vp, newton):
+    def residual_and_jacobian(self, u, u_old, dt, phi, beta, vp, newton, mixing=None):
         """Residual of the discrete equations at ``u`` (m^2/s^2 per node: momentum per unit mass and area)
         and the banded (1,1) matrix in ``solve_banded`` layout: the exact tangent (``newton=True``) or the
         lagged Picard operator. ``dt=None`` gives the steady equations. The EE model assembles its coupled
-        Newton system from these rows."""
+        Newton system from these rows. ``mixing``: l_m at the nodes (m), to hold it fixed while phi varies
+        (the EE drift solver's finite-difference Jacobian); default from ``phi``."""
         n = self.z.size
         w = self._width
-        visc, mix = self._face_coefficients(phi)
+        visc, mix = self._face_coefficients(phi, mixing)
         grad = np.diff(u) / self._dz
         flux = visc * grad + mix * np.abs(grad) * grad             # (S + R)/rho_f on the faces
         slope_force = (1.0 - phi) * self.g * np.sin(self.slope) * w

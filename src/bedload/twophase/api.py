@@ -144,6 +144,9 @@ def sweep(case, shields_values: Sequence[float], progress: Callable[[int, int, T
     previous = None
     guess = None
     history = []
+    if solve_kwargs.get("suspension", True) and solve_kwargs.get("fluid", True):
+        results = _sweep_with_drift(case, targets, order, progress, **solve_kwargs)
+        order = []
     for done, i in enumerate(order, start=1):
         if len(history) >= 2:               # predictor: power law through the last two points
             (d1, t1), (d2, t2) = history[-2], history[-1]
@@ -180,6 +183,9 @@ def sweep(case, shields_values: Sequence[float], progress: Callable[[int, int, T
     for name, values in scalars.items():
         data[name] = ("case", values, _attrs(*SCALAR_ATTRS[name]))
     data["shields_target"] = ("case", np.array(targets), _attrs("1", "target Shields number"))
+    suspension = bool(solve_kwargs.get("suspension", True))
+    data["suspension"] = ("case", np.full(n, suspension),
+                          _attrs("1", "true: the paper's model with the drift velocity; false: bedload only"))
     data["qs_star_mpm"] = ("case", meyer_peter_muller(scalars["shields"]),
                            _attrs("1", "Meyer-Peter & Mueller (1948) 8 (theta - 0.047)^1.5"))
     data["qs_star_wong_parker"] = ("case", wong_parker(scalars["shields"]),
@@ -189,6 +195,70 @@ def sweep(case, shields_values: Sequence[float], progress: Callable[[int, int, T
     ds.attrs.update(_global_attrs(case))
     ds.attrs["profiles"] = "interpolated onto a common z; NaN above each case's free surface"
     return ds
+
+
+def compare_suspension(case, shields_values: Sequence[float], progress=None, **solve_kwargs) -> xr.Dataset:
+    """Both variants over the same targets, one after the other along ``case``: the paper's model (drift
+    velocity, ``suspension`` true) first, then the bedload-only one; ``progress(i, 2n, solution)``."""
+    n = len(shields_values)
+    parts = []
+    for k, suspension in enumerate((True, False)):
+        report = None if progress is None else (lambda i, m, s, k=k: progress(k * n + i, 2 * n, s))
+        parts.append(sweep(case, shields_values, progress=report, suspension=suspension, **solve_kwargs))
+    top = max(float(p["z"].values[-1]) for p in parts)
+    z = np.linspace(0.0, top, max(int(round(top / (case.d / 10.0))), 10) + 1)
+    parts = [p.interp(z=z) for p in parts]
+    ds = xr.concat(parts, dim="case")
+    ds = ds.assign_coords(case=("case", np.arange(2 * n), _attrs("1", "sweep point")))
+    ds.attrs.update(parts[0].attrs)
+    return ds
+
+
+def _sweep_with_drift(case, targets, order, progress, rtol=0.005, cells=None, **solve_kwargs):
+    """The drift model's sweep: the first target by :func:`water_depth_for_shields`, the others by following
+    the solution in the water depth (:class:`bedload.twophase.drift.DepthContinuation`), each landing on the
+    depth whose Shields number is within ``rtol`` of its target (secant steps in log depth, log theta)."""
+    from bedload.twophase.drift import DepthContinuation
+    from bedload.twophase.model import _Problem, _finish_drift
+
+    unknown = set(solve_kwargs) - {"suspension", "fluid", "tol", "m_points", "verbose"}
+    if unknown:
+        raise InputError(f"twophase: sweep options {sorted(unknown)} do not apply to the drift model")
+    tol = min(solve_kwargs.get("tol", 1e-10), 1e-10)
+    results: dict[int, tuple[float, TwoPhaseSolution]] = {}
+    first = order[0]
+    depth, sol = water_depth_for_shields(case, targets[first], rtol=rtol, cells=cells, suspension=True)
+    results[first] = (depth, sol)
+    if progress is not None:
+        progress(1, len(targets), sol)
+
+    def make_problem(water_depth):
+        return _Problem(case.with_updates(channel={"water_depth": float(water_depth)}), cells, True, True, 400)
+
+    follow = DepthContinuation(make_problem, depth, sol, cells=cells, tol=tol)
+    path_theta = [(depth, follow.shields(follow.last))]
+    for done, i in enumerate(order[1:], start=2):
+        target = targets[i]
+        for _ in range(200):
+            d1, th1 = path_theta[-1]
+            if abs(th1 / target - 1.0) <= rtol:
+                break
+            if len(path_theta) >= 2 and path_theta[-2][1] != th1:
+                d0, th0 = path_theta[-2]
+                slope = math.log(d1 / d0) / math.log(th1 / th0)
+            else:
+                slope = 1.0
+            aim = d1 * (target / th1) ** slope
+            entry = follow.advance(aim)
+            path_theta.append((entry[0], follow.shields(entry)))
+        else:
+            raise ConvergenceError(f"twophase: no water depth found for Shields number {target}")
+        depth, prob, system, X = follow.last
+        sol = _finish_drift(prob, system, X, follow.updates, "continuation")
+        results[i] = (depth, sol)
+        if progress is not None:
+            progress(done, len(targets), sol)
+    return results
 
 
 def parse_shields_range(text: str) -> np.ndarray:
@@ -236,9 +306,14 @@ def plot_sweep(ds: xr.Dataset, path) -> Path:
     theta = np.geomspace(0.02, 1.0, 300)
     ax.plot(theta, meyer_peter_muller(theta), "r-", label="MPM 8 (θ - 0.047)^1.5")
     ax.plot(theta, wong_parker(theta), "b--", label="Wong & Parker 3.97 (θ - 0.0495)^1.5")
-    ok = ds["qs_star"].values > 0
-    ax.plot(ds["shields"].values[ok], ds["qs_star"].values[ok], "o-", color="tab:green", ms=4,
-            label="EE model (this run)")
+    suspension = ds["suspension"].values if "suspension" in ds else np.ones(ds.sizes["case"], dtype=bool)
+    for flag, style, label in ((True, dict(color="tab:green", marker="o"), "EE model, drift velocity (paper)"),
+                               (False, dict(color="tab:purple", marker="s"), "EE model, bedload only")):
+        pick = (suspension == flag) & (ds["qs_star"].values > 0)
+        if np.any(pick):
+            order = np.argsort(ds["shields"].values[pick])
+            ax.plot(ds["shields"].values[pick][order], ds["qs_star"].values[pick][order], "-", ms=4, label=label,
+                    **style)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlim(0.02, 1.0)
@@ -257,11 +332,16 @@ def write_sweep(ds: xr.Dataset, out_dir) -> dict[str, Path]:
     """DIR/sweep.nc, DIR/sweep.csv (scalars per point) and DIR/qs_vs_shields.png, each written atomically."""
     out = Path(out_dir)
     paths = {"netcdf": write_netcdf(ds, out / "sweep.nc")}
-    columns = ["shields_target", "shields", "qs_star", "qs", "water_depth", "water_depth_d", "bed_surface",
-               "qs_star_mpm", "qs_star_wong_parker", "residual", "mixture_residual"]
+    columns = ["shields_target", "shields", "qs_star", "suspension", "qs", "water_depth", "water_depth_d",
+               "bed_surface", "qs_star_mpm", "qs_star_wong_parker", "residual", "mixture_residual"]
 
-    lines = [",".join(columns)] + [",".join(f"{float(ds[c].values[i]):.8g}" for c in columns)
-                                   for i in range(ds.sizes["case"])]
+    def cell(name, i):
+        value = ds[name].values[i]
+        if ds[name].dtype == bool:
+            return "true" if value else "false"
+        return f"{float(value):.8g}"
+
+    lines = [",".join(columns)] + [",".join(cell(c, i) for c in columns) for i in range(ds.sizes["case"])]
     paths["csv"] = write_text(out / "sweep.csv", "\n".join(lines) + "\n")
     paths["plot"] = plot_sweep(ds, out / "qs_vs_shields.png")
     return paths
@@ -269,25 +349,32 @@ def write_sweep(ds: xr.Dataset, out_dir) -> dict[str, Path]:
 
 def run_command(case_path, out_dir, shields: str | None = None,
                 progress: Callable[[int, int, TwoPhaseSolution], None] | None = None,
-                suspension: bool = False) -> dict[str, Path]:
-    """The body of ``bedload twophase CASE.toml --out DIR [--shields START:STOP:N] [--suspension]``.
+                suspension: bool = True, compare: bool = False) -> dict[str, Path]:
+    """The body of ``bedload twophase CASE.toml --out DIR [--shields START:STOP:N] [--no-suspension]
+    [--compare-suspension]``.
 
     Loads and validates the case (InputError on bad input, before anything is written), then either one
     solve at the case's water depth (DIR/profiles.nc, DIR/case.toml) or a sweep (DIR/sweep.nc, sweep.csv,
-    qs_vs_shields.png, case.toml). Returns the written paths. ConvergenceError propagates (exit status 1).
+    qs_vs_shields.png, case.toml). ``suspension``: the paper's model with the drift velocity (default) or
+    the bedload-only variant; ``compare``: a sweep of both (``suspension`` then ignored). Returns the written
+    paths. ConvergenceError propagates (exit status 1).
     """
     from bedload.case import load_case
     case = load_case(case_path)
     targets = parse_shields_range(shields) if shields else None
+    if compare and targets is None:
+        raise InputError("--compare-suspension needs a sweep (--shields START:STOP:N)")
     out = Path(out_dir)
     if targets is None:
         sol = solve(case, suspension=suspension)
         paths = {"profiles": write_profiles(sol, case, out)}
+    elif compare:
+        paths = write_sweep(compare_suspension(case, targets, progress=progress), out)
     else:
         paths = write_sweep(sweep(case, targets, progress=progress, suspension=suspension), out)
     paths["case"] = write_text(out / "case.toml", case.to_toml())
     return paths
 
 
-__all__ = ["run_command", "solve", "water_depth_for_shields", "sweep", "write_sweep", "write_profiles", "solution_dataset",
+__all__ = ["run_command", "solve", "water_depth_for_shields", "sweep", "compare_suspension", "write_sweep", "write_profiles", "solution_dataset",
            "plot_sweep", "parse_shields_range", "reference_data", "default_cells", "domain_height"]

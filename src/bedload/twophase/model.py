@@ -1,6 +1,10 @@
 """Steady uniform Euler-Euler (two-phase continuum) bedload model; the full account is docs/twophase.md.
 
-Unknowns on the fluid nodes z_0 = 0 ... z_n = h_EE: fluid velocity u_j, solid velocity v_j, solid shear
+:func:`solve` solves the paper's model, with the drift velocity, by :mod:`bedload.twophase.drift`
+(everything on the fluid grid). This module holds the case data (:class:`_Problem`), the solution
+(:class:`TwoPhaseSolution`) and the bedload-only variant (``suspension=False``), whose solver follows.
+
+Bedload-only: unknowns on the fluid nodes z_0 = 0 ... z_n = h_EE: fluid velocity u_j, solid velocity v_j, solid shear
 stress tau_{j+1/2} on the faces; and the solid distribution phi(m) on a fine grid in the solid volume above,
 
     m(z) = integral_z^h phi dz'      (m = 0 at the top of the solid, m = V at z = 0),
@@ -12,7 +16,7 @@ For a given distribution, both streamwise balances are solved together by Newton
   fluid  (eq. fluidXZ): the residual and tangent of the shared :class:`bedload.fluid.FluidColumn`;
   solid  (eq. partXZ):  tau_{j+1/2} - tau_{j-1/2} + [rho_p phi_j g sin(a) + beta_j (u_j - v_j)] w_j = 0,
   law    (mu(I)):       v_{j+1} - v_j = dz gamma(tau, P_p), gamma = I_reg^-1(tau/P_p) sqrt(P_p/rho_p)/d,
-with P_p from the buoyant weight above minus the drift support (eq. partZZ). The law is used in its inverse
+with P_p the buoyant weight of the solid above (eq. partZZ without the drift). The law is used in its inverse
 form (shear rate from the stress ratio), which is smooth through the regularised yield point.
 The distribution is then updated towards phi = phi(I(tau_p/P_p)) (stress ratio interpolated in m), with
 under-relaxation and Anderson acceleration, until the residuals of the fluid, solid, law and distribution
@@ -35,7 +39,6 @@ from bedload.laws.dimensionless import inertial_dry
 from bedload.laws.drag import drag_coupling_coefficient
 from bedload.laws.transport import einstein_number, transport_rate
 from bedload.twophase.rheology import (
-    friction_from_volume_fraction,
     inertial_from_regularised_friction,
     regularised_friction,
     regularised_friction_slope,
@@ -145,8 +148,7 @@ class _Problem:
         self.streamwise = self.rho_p * self.g * self.sin_a
         # largest admissible inertial number: phi(I) > 0 (linear law) and finite
         i_max = self.rheology.max_inertial
-        # the suspension tail (phi -> 0, mu -> mu_2) needs the law far out: I = 1e8 is phi ~ 2e-8 phi_max
-        self.i_cap = 0.999 * i_max if np.isfinite(i_max) else (1e8 if self.suspension else 1e3)
+        self.i_cap = 0.999 * i_max if np.isfinite(i_max) else 1e3
         self.mu_cap = float(regularised_friction(self.rheology, self.i_cap, self.reg))
         self.capped = False
         self.cap_slope = float(1.0 / regularised_friction_slope(self.rheology, self.i_cap, self.reg))
@@ -308,112 +310,36 @@ class _Problem:
             x = x + delta
         return None
 
-    # --- the drift-velocity (suspension) balance on the solid grid ------------------------------------
-    def drift_coefficients(self, phi, u, v, ud, zm):
-        """(K nu_t, nu_t) at the midpoints of the solid grid: K = beta/phi = (3/4)(rho_f/d) C_D |w|
-        (kg m^-3 s^-1, eq. drag: the drag per unit solid volume and unit slip) and nu_t (m^2/s) the column's
-        eddy viscosity (R_xz = rho_f nu_t du/dz, eq. ReynoldsStressTensorClosure), both taken at z(m)."""
-        _, r = self.column.stresses(phi, u)
-        grad = np.diff(u) / self.dz
-        with np.errstate(invalid="ignore", divide="ignore"):
-            nu_t = np.where(np.abs(grad) > 0, r / (self.rho_f * grad), 0.0)
-        phi_eff = np.maximum(phi, PHI_FLOOR)
-        slip = np.hypot(u - v, ud)
-        k = drag_coupling_coefficient(phi_eff, slip, self.d, self.rho_f, self.nu_f, self.law) / phi_eff
-        zmid = 0.5 * (zm[1:] + zm[:-1])
-        zf = 0.5 * (self.z[1:] + self.z[:-1])
-        nu_m = np.interp(zmid, zf, np.clip(nu_t, 0.0, None))
-        return np.interp(zmid, self.z, k) * nu_m, nu_m
-
-    def pressure_on_solid_grid(self, phim, knu):
-        """P_p(m) (Pa) on the solid grid from eq. partZZ with the drift support written in m:
-        dP/dm = (rho_p - rho_f) g cos a - K nu_t dphi/dm, P(0) = 0 (u_d = nu_t dphi/dm since dm = -phi dz)."""
-        dp = self.weight * np.diff(self.m) - knu * np.diff(phim)
-        return np.concatenate(([0.0], np.cumsum(dp)))
-
-    def tau_on_solid_grid(self, m_edges, tau, p_faces):
-        """tau_p (Pa) at the solid points, linear in m between the loaded fluid faces, 0 at m = 0."""
-        mf = m_edges[1:-1]
-        loaded = (p_faces > 0) & (mf > 0)
-        mm = np.concatenate(([0.0], mf[loaded][::-1]))
-        return np.interp(self.m, mm, np.concatenate(([0.0], tau[loaded][::-1])))
-
-    def suspension_target(self, phim, knu, tau_m, tol=1e-13, max_iterations=60):
-        """phi(m) and P_p(m) that satisfy, for the given tau_p(m) and K nu_t, both the wall-normal balance
-        with the drift support (see :meth:`pressure_on_solid_grid`) and the rheology
-        tau_p = mu_reg(I(phi)) P_p, **implicitly** (damped Newton on the (2,2)-banded system).
-
-        The support depends on phi locally, so a lagged (explicit) drift diverges once it is a sizeable
-        fraction of the weight (the stress ratio near mu_2 amplifies any change of P_p); solving the two
-        relations together removes that stiffness. The top point (m = 0) takes the ratio of its neighbour."""
-        n = self.m.size - 1
-        w_dm = self.weight * np.diff(self.m)
-        phi_max = self.rheology.phi_max
-        phi = np.clip(phim.copy(), 1e-12, phi_max * (1.0 - 1e-15))
-        p = self.pressure_on_solid_grid(phi, knu)
-        i = np.arange(1, n + 1)
-        N = 2 * n + 1
-        for _ in range(max_iterations):
-            mu, dmu = friction_from_volume_fraction(self.rheology, phi, self.reg)
-            res = np.empty(N)
-            res[0] = mu[0] * p[1] - tau_m[1]
-            res[2 * i - 1] = p[1:] - p[:-1] - w_dm + knu * (phi[1:] - phi[:-1])
-            res[2 * i] = mu[1:] * p[1:] - tau_m[1:]
-            ab = np.zeros((5, N))
-            def put(r, c, val):
-                ab[2 + r - c, c] = val
-            put(0, 0, dmu[0] * p[1])
-            put(0, 2, mu[0])
-            put(2 * i - 1, 2 * i, 1.0)
-            put(2 * i[1:] - 1, 2 * i[1:] - 2, -1.0)
-            put(2 * i - 1, 2 * i - 1, knu)
-            put(2 * i - 1, np.concatenate(([0], 2 * i[1:] - 3)), -knu)
-            put(2 * i, 2 * i - 1, dmu[1:] * p[1:])
-            put(2 * i, 2 * i, mu[1:])
-            try:
-                delta = -solve_banded((2, 2), ab, res)
-            except (ValueError, np.linalg.LinAlgError):
-                break
-            if not np.all(np.isfinite(delta)):
-                break
-            dphi = np.concatenate(([delta[0]], delta[2 * i - 1]))
-            new = np.clip(phi + dphi, 0.1 * phi, phi_max - 0.1 * (phi_max - phi))
-            p = np.concatenate(([0.0], p[1:] + delta[2 * i]))
-            change = float(np.max(np.abs(new - phi) / phi))
-            phi = new
-            if change < tol:
-                break
-        return phi, p
-
-    def drift_velocity_nodes(self, phim, nu_m, zm):
-        """(u_d)_z = -(nu_t/phi) dphi/dz = nu_t dphi/dm (m/s) on the fluid nodes (0 above the solid)."""
-        ud_m = nu_m * np.diff(phim) / np.diff(self.m)
-        zmid = 0.5 * (zm[1:] + zm[:-1])
-        return np.clip(np.interp(self.z, zmid[::-1], ud_m[::-1], left=ud_m[-1], right=0.0), 0.0, None)
-
     # --- forces on the grains of each control volume -------------------------------------------------
     def pressure_faces(self, m_edges):
         """P_p on the fluid faces from the buoyant weight of the solid above (Pa), no drift support."""
         return (self.weight * m_edges)[1:-1]
 
 
-def solve(case, cells: int | None = None, suspension: bool = False, fluid: bool = True, *,
+def solve(case, cells: int | None = None, suspension: bool = True, fluid: bool = True, *,
           tol: float = 1e-9, max_iterations: int = 3000, relaxation: float = 0.5,
           m_points: int = 400, growth: float = 1.3, anderson: int = 5, initial: TwoPhaseSolution | None = None, verbose=False) -> TwoPhaseSolution:
     """Steady uniform EE solution of ``case`` (see the module docstring and docs/twophase.md).
 
     cells: fluid cells over h_EE (default :func:`default_cells`, d/10 spacing).
-    suspension: the drift velocity (u_d)_z = -(nu_t/phi) dphi/dz (eq. drag) in the wall-normal balance
-        (eq. partZZ) and in |w|; the support is solved implicitly with the rheology on the solid grid
-        (:meth:`_Problem.suspension_target`). Experimental, off by default: it converges at some Shields
-        numbers (0.1, 0.3, 0.8 for r2d6s2) and not at others (0.05, 0.07, 0.2, 0.5), see docs/twophase.md.
-    fluid: False gives the dry granular limit (no fluid column, no buoyancy, no drag).
+    suspension: the paper's model (default): the drift velocity (u_d)_z = -(nu_t/phi) dphi/dz (eq. drag) in
+        the wall-normal balance (eq. partZZ) and in |w|, solved on the fluid grid by
+        :mod:`bedload.twophase.drift` (steady Newton, else pseudo-time marching) from ``initial`` when it is
+        a drift solution, else from the bedload-only solution; residuals to min(tol, 1e-10).
+        False: the bedload-only variant (no drift; P_p is the buoyant weight of the grains above), solved
+        below on the solid-volume grid.
+    fluid: False gives the dry granular limit (no fluid column, no buoyancy, no drag; no drift).
     relaxation, anderson, growth: under-relaxation and Anderson depth of the distribution update, growth
-        factor of the pseudo-time step. They change the path, not the answer.
+        factor of the pseudo-time step (bedload-only solver). They change the path, not the answer.
     initial: a previous solution (any grid) to start from, e.g. the neighbour in a sweep.
     Raises ConvergenceError (with the residual) if it does not converge or if no steady state exists.
     """
     prob = _Problem(case, cells, suspension, fluid, m_points)
+    if prob.suspension:
+        return _solve_with_drift(case, prob, cells, tol=min(tol, 1e-10), m_points=m_points, initial=initial,
+                                 verbose=verbose)
+    if initial is not None and initial.state.get("phim") is None:
+        initial = None                      # a drift solution: no solid-volume grid to start from
     m = prob.m
     n = prob.z.size
     phi_max = prob.rheology.phi_max
@@ -432,7 +358,6 @@ def solve(case, cells: int | None = None, suspension: bool = False, fluid: bool 
     if dt is None:
         dt = 0.01 * math.sqrt(prob.h / (prob.g * prob.sin_a))
     ud = np.zeros(n)
-    knu = np.zeros(m.size - 1)
     zf = 0.5 * (prob.z[1:] + prob.z[:-1])
     residual = np.inf
     dm = np.diff(m)
@@ -442,11 +367,7 @@ def solve(case, cells: int | None = None, suspension: bool = False, fluid: bool 
         inv = 1.0 / phim
         zm = np.concatenate((np.cumsum((0.5 * (inv[1:] + inv[:-1]) * dm)[::-1])[::-1], [0.0]))
         phi, _, m_edges = prob.bin(zm, np.zeros_like(zm))
-        if prob.suspension:
-            p_m = prob.pressure_on_solid_grid(phim, knu)
-            p_faces = np.interp(m_edges[1:-1], m, p_m)
-        else:
-            p_faces = prob.pressure_faces(m_edges)
+        p_faces = prob.pressure_faces(m_edges)
         for _ in range(30):
             new = prob.step(phi, p_faces, ud, x, dt)
             if new is not None:
@@ -458,30 +379,17 @@ def solve(case, cells: int | None = None, suspension: bool = False, fluid: bool 
         u, v = x[0::3], x[1::3]
         res_f, res_s, res_c, beta = prob.steady_residual(phi, p_faces, ud, x)
         # target phi(m) = phi(I(mu)) with mu = tau_p / P_p interpolated in m between the fluid faces
-        if prob.suspension:
-            knu, nu_m = prob.drift_coefficients(phi, u, v, ud, zm)
-            tau_m = prob.tau_on_solid_grid(m_edges, x[2::3][:-1], p_faces)
-            target, _ = prob.suspension_target(phim, knu, tau_m)
-            # trust region of the pseudo-time march: phi changes by at most a factor 2 per iteration
-            target = np.clip(target, 0.5 * phim, np.minimum(2.0 * phim, phi_max))
-        else:
-            target = prob.target_phi(m_edges, x[2::3][:-1], p_faces)
+        target = prob.target_phi(m_edges, x[2::3][:-1], p_faces)
         change = target - phim
         # residual of the solid distribution: change of the bed-height map z(m) it implies (relative to
         # the bed height), an integral measure that is insensitive to a vanishing mass at the very top
         inv_t = 1.0 / np.maximum(target, 1e-12)
         z_t = np.concatenate((np.cumsum((0.5 * (inv_t[1:] + inv_t[:-1]) * dm)[::-1])[::-1], [0.0]))
         res_phi = float(np.max(np.abs(z_t - zm)) / zm[0])
-        if prob.suspension:
-            ud_new = prob.drift_velocity_nodes(phim, nu_m, zm)
-            res_ud = float(np.max(np.abs(ud_new - ud)) / max(np.max(np.abs(v)), 1e-3))
-            ud = ud_new
-        else:
-            res_ud = 0.0
-        residual = max(res_f, res_s, res_c, res_phi, res_ud)
+        residual = max(res_f, res_s, res_c, res_phi)
         if verbose:
             print(f"{it} residual {residual:.2e} (fluid {res_f:.2e}, solid {res_s:.2e}, law {res_c:.2e}, "
-                  f"distribution {res_phi:.2e}, drift {res_ud:.2e}) dt {dt:.2e} s")
+                  f"distribution {res_phi:.2e}) dt {dt:.2e} s")
         if residual < tol:
             break
         capped_run = capped_run + 1 if prob.capped else 0
@@ -568,4 +476,72 @@ def _finish(prob, x, zm, phim, phi, p_faces, ud, beta, iterations, residual, dt)
                    shear_rate=grad),
         solid=dict(m=prob.m.copy(), z=zm.copy(), phi=phim.copy()),
         state=dict(x=x.copy(), phim=phim.copy(), dt=dt, cells=prob.cells),
+    )
+
+
+def _solve_with_drift(case, prob, cells, *, tol, m_points, initial, verbose) -> TwoPhaseSolution:
+    """The drift-velocity model (:mod:`bedload.twophase.drift`) from ``initial`` if it is a drift solution,
+    else from the bedload-only solution of the same case."""
+    from bedload.twophase.drift import solve_drift
+
+    if initial is None or initial.state.get("drift") is None:
+        initial = solve(case, cells, suspension=False, m_points=m_points,
+                        initial=initial if initial is not None and initial.state.get("phim") is not None else None)
+    X, system, iterations, path = solve_drift(prob, initial, cells=cells, tol=tol, verbose=verbose)
+    return _finish_drift(prob, system, X, iterations, path)
+
+
+def _finish_drift(prob, system, X, iterations, path) -> TwoPhaseSolution:
+    """Package a converged drift state; refuse it if a bound of the closures is active in it."""
+    from bedload.twophase.drift import PSI_MAX, PSI_MIN, carried_state
+
+    measures, c = system.measures(X)
+    psi = X[:-1, 2]
+    if np.any(psi <= PSI_MIN) or np.any(psi >= PSI_MAX):
+        raise ConvergenceError("twophase (drift): the converged state reaches a bound of ln I "
+                               f"[{PSI_MIN}, {PSI_MAX}]")
+    phi, u, v = c["phi"], X[:, 0], X[:, 1]
+    column = system.column
+    lm_envelope = column.mixing_length(phi)
+    if np.max(np.abs(lm_envelope - X[:, 3])) > 1e-9 * max(np.max(lm_envelope), prob.d):
+        raise ConvergenceError("twophase (drift): the solid fraction of the converged state is not monotone, "
+                               "so its mixing length differs from the column's packing-envelope rule")
+    visc, reyn = column.stresses(phi, u)
+    zc = system.zc
+    tau, pressure = c["tau"], c["P"]
+    # mixture balance on the faces, summed exactly as the discrete rows telescope:
+    # S + R + tau_p = g sin a [rho_f (h - z) + (rho_p - rho_f) sum_{nodes above} phi_k w_k]
+    w = column.control_widths
+    above = np.cumsum((phi * w)[::-1])[::-1][1:]
+    rhs = prob.g * prob.sin_a * (prob.rho_f * (prob.h - zc) + (prob.rho_p - prob.rho_f) * above)
+    mix = float(np.max(np.abs(visc + reyn + tau - rhs)) / (prob.stress_scale * prob.rho_ref))
+    to_nodes = lambda f: np.interp(system.z, zc, f)  # noqa: E731
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mu_f = np.where(pressure > 0, tau / pressure, np.nan)
+    rho_f = prob.case.fluid.density
+    qs = transport_rate(system.z, phi, v)
+    qs_star = float(einstein_number(qs, prob.d, prob.rho_p, rho_f))
+    shields = float(np.max(reyn) / ((prob.rho_p - rho_f) * prob.g * prob.d))
+    half = 0.5 * prob.rheology.phi_max
+    dense = np.nonzero(c["phi_c"] >= half)[0]
+    if dense.size and dense[-1] + 1 < zc.size:
+        k = dense[-1]
+        f0, f1 = c["phi_c"][k], c["phi_c"][k + 1]
+        bed_surface = float(zc[k] + (f0 - half) / (f0 - f1) * (zc[k + 1] - zc[k]))
+    else:
+        bed_surface = float(zc[dense[-1]]) if dense.size else 0.0
+    residual = max(measures.values())
+    return TwoPhaseSolution(
+        z=system.z.copy(), phi=phi.copy(), vx_p=v.copy(), vx_f=u.copy(), p_p=to_nodes(pressure), tau_p=to_nodes(tau),
+        mu=to_nodes(np.nan_to_num(mu_f, nan=0.0)), I_dry=to_nodes(c["I"]), shear_rate=to_nodes(c["gamma"]),
+        reynolds_stress=to_nodes(reyn), viscous_stress=to_nodes(visc), drift_velocity=c["ud"].copy(),
+        qs=qs, qs_star=qs_star, shields=shields, residual=float(residual), iterations=int(iterations),
+        fluid_residual=measures["fluid"], solid_residual=max(measures["solid"], measures["wall_normal"]),
+        mixture_residual=mix, solid_volume=float(np.dot(system.dz, c["phi_c"])), bed_surface=bed_surface,
+        water_depth_d=prob.case.channel.water_depth, z_faces=zc,
+        faces=dict(tau_p=tau, p_p=pressure, mu=mu_f, I_dry=c["I"], reynolds_stress=reyn, viscous_stress=visc,
+                   shear_rate=c["gamma"], phi=c["phi_c"]),
+        solid=dict(z=zc, phi=c["phi_c"].copy()),
+        state=dict(x=None, phim=None, dt=None, cells=system.n, drift=carried_state(system, X), path=path,
+                   measures=measures),
     )

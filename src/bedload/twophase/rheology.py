@@ -52,19 +52,3 @@ def regularised_friction_slope(rheology: Rheology, inertial, regularisation):
     dmu = (r.mu_2 - r.mu_s) * r.i0 / (inertial + r.i0) ** 2
     return dmu * inertial / (inertial + regularisation) + r.mu(inertial) * regularisation / (
         inertial + regularisation) ** 2
-
-
-def friction_from_volume_fraction(rheology: Rheology, phi, regularisation):
-    """mu_reg(I(phi)) and its derivative d mu_reg / d phi (-), I(phi) the inverse of phi(I)
-    (:meth:`bedload.laws.rheology.Rheology.inertial_from_phi`, eq. phiIModif for the bedload form).
-
-    This forward form is well conditioned in the dilute limit, where mu_reg -> mu_2 linearly in phi
-    (the inverse I(mu) diverges there), which the drift-velocity (suspension) balance needs."""
-    phi = np.asarray(phi, dtype=float)
-    inertial = np.clip(rheology.inertial_from_phi(phi), 0.0, None)
-    if rheology.phi_form == "bedload":
-        di_dphi = -rheology.phi_max / (rheology.dilatancy * phi**2)
-    else:
-        di_dphi = np.full_like(phi, -1.0 / rheology.dilatancy)
-    mu = regularised_friction(rheology, inertial, regularisation)
-    return mu, regularised_friction_slope(rheology, inertial, regularisation) * di_dphi
