@@ -25,7 +25,6 @@ import numpy as np
 import xarray as xr
 
 from bedload.case import case_from_dict
-from bedload.errors import ConvergenceError
 from bedload.io.atomic import save_figure, write_text
 from bedload.twophase import water_depth_for_shields
 
@@ -83,7 +82,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--out", type=Path, required=True)
-    parser.add_argument("--no-suspension", action="store_true", help="EE without the drift velocity")
+    parser.add_argument("--no-suspension", action="store_true", help="only the EE variant without the drift velocity "
+                        "(default: both, the paper's model with the drift and the bedload-only one)")
     args = parser.parse_args()
     import matplotlib
     matplotlib.use("Agg")
@@ -91,33 +91,36 @@ def main():
 
     fig, axes = plt.subplots(len(args.runs), 3, figsize=(10, 3.2 * len(args.runs)), squeeze=False)
     table = []
+    variants = [("bedload only", False)] if args.no_suspension else [("drift", True), ("bedload only", False)]
     for row_axes, run in zip(axes, args.runs):
         el = load_el(run)
         case = case_from_dict(tomllib.loads(el["case"]))
-        try:
-            _, ee = water_depth_for_shields(case, el["shields"], suspension=not args.no_suspension)
-        except ConvergenceError as exc:       # the drift variant does not converge everywhere yet
-            print(f"{run}: EE with drift did not converge ({exc}); using the bedload-only variant")
-            _, ee = water_depth_for_shields(case, el["shields"], suspension=False)
-        shift = crossing(el["z"], el["phi"]) - crossing(ee.z, ee.phi)
-        rows, ee_vals = compare(el, ee, shift)
-        for r in rows:
-            r["run"] = str(run)
-            r["averaging_s"] = el["averaging"]
-        table += rows
-        zd = (el["z"] - shift) / case.d
-        for ax, name, label in zip(row_axes, ("phi", "vx_p", "qs"), ("φ", "v_p (m/s)", "q_s = φ v_p (m/s)")):
-            err = el[{"phi": "phi_stderr", "vx_p": "vx_p_stderr", "qs": "qs_density_stderr"}[name]]
-            ax.fill_betweenx(zd, el[name] - 2 * err, el[name] + 2 * err, color="0.8")
-            ax.plot(el[name], zd, "k-", label="EL")
-            ax.plot(ee_vals[name], zd, "r--", label="EE")
-            ax.set_xlabel(label)
-            ax.set_ylim(0, (ee.bed_surface + 4 * case.d) / case.d)
+        zd = None
+        for k, (variant, suspension) in enumerate(variants):
+            _, ee = water_depth_for_shields(case, el["shields"], suspension=suspension)
+            shift = crossing(el["z"], el["phi"]) - crossing(ee.z, ee.phi)
+            rows, ee_vals = compare(el, ee, shift)
+            for r in rows:
+                r["run"] = str(run)
+                r["variant"] = variant
+                r["averaging_s"] = el["averaging"]
+            table += rows
+            zd = (el["z"] - shift) / case.d
+            if k == 0:
+                for ax, name in zip(row_axes, ("phi", "vx_p", "qs")):
+                    err = el[{"phi": "phi_stderr", "vx_p": "vx_p_stderr", "qs": "qs_density_stderr"}[name]]
+                    ax.fill_betweenx(zd, el[name] - 2 * err, el[name] + 2 * err, color="0.8")
+                    ax.plot(el[name], zd, "k-", label="EL (±2 s.e.)")
+                top = (ee.bed_surface + 5 * case.d) / case.d
+            for ax, name, label in zip(row_axes, ("phi", "vx_p", "qs"), ("φ", "v_p (m/s)", "q_s = φ v_p (m/s)")):
+                ax.plot(ee_vals[name], zd, "r--" if suspension else "b:", label=f"EE, {variant}")
+                ax.set_xlabel(label)
+                ax.set_ylim(max(top - 14, 0), top)
         row_axes[0].set_ylabel(f"z / d (θ = {el['shields']:.3f})")
-        row_axes[0].legend(fontsize=8)
+        row_axes[0].legend(fontsize=7)
     fig.tight_layout()
     save_figure(fig, args.out / "ee_vs_el_profiles.png", dpi=120)
-    cols = ["run", "shields", "region", "slices", "rms_phi", "stderr_phi", "rms_vx_p", "stderr_vx_p", "rms_qs",
+    cols = ["run", "variant", "shields", "region", "slices", "rms_phi", "stderr_phi", "rms_vx_p", "stderr_vx_p", "rms_qs",
             "stderr_qs", "averaging_s"]
     lines = [",".join(cols)] + [",".join(str(r[c]) if isinstance(r[c], str) else f"{r[c]:.6g}" for c in cols)
                                 for r in table]

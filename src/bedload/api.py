@@ -747,7 +747,8 @@ def twophase_solve(case: CaseLike, shields: float | None = None, **options) -> x
 
     ``shields``: a target Shields number in (0, 5]: the water depth is chosen so that the solution has it
     (within 0.5 %); None solves at the case's water depth. ``options`` go to the solver
-    (:func:`bedload.twophase.model.solve`: cells, suspension, fluid, tol, ...) and, with ``shields``, to
+    (:func:`bedload.twophase.model.solve`: cells, suspension (default True, the paper's model with the drift
+velocity; False for bedload only), fluid, tol, ...) and, with ``shields``, to
     :func:`bedload.twophase.water_depth_for_shields` (rtol, guess). Returns the profiles phi, vx_p, vx_f
     (m/s), p_p, tau_p (Pa), mu, I_dry (-), shear_rate (1/s), reynolds_stress, viscous_stress (Pa),
     drift_velocity (m/s) on ``z`` (m from the base of the mobile bed) and the scalars qs (m2/s), qs_star,

@@ -134,6 +134,8 @@ def sweep(case, shields_values: Sequence[float], progress: Callable[[int, int, T
     ``qs_star``, ``qs``, ``water_depth`` (m), ``water_depth_d``, and the profiles on (``case``, ``z``): the
     domains differ (h_EE grows with the depth), so profiles are interpolated onto a common grid ``z`` from 0
     to the largest h_EE with spacing d/10, NaN above each case's free surface.
+    ``suspension`` (in solve_kwargs, default True) is recorded per point; with the drift the points after the
+    first are reached by continuation in the water depth (docs/twophase.md, "Sweeps").
     progress(i, n, solution) is called after each point.
     """
     targets = [float(t) for t in shields_values]

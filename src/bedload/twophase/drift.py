@@ -301,18 +301,30 @@ class DriftSystem:
     # --- Newton ------------------------------------------------------------------------------------------
     def newton(self, X, X_old=None, dt=None, tol=1e-11, max_iterations=30, max_psi_step=3.0, reduction=0.0):
         """Damped Newton (backtracking on the scaled residual) on the pseudo-time step dt (None: the steady
-        system). Converged when max |residual| < tol or, for a pseudo-time step, when the residual has fallen
-        by the factor ``reduction`` (the step's own round-off floor grows as 1/dt). Returns (X, iterations,
-        max |residual|), or None if a step finds no descent or the iterations run out."""
+        system). The factorised Jacobian is kept while each update cuts the residual by half or more (chord
+        iterations: one residual and one back-substitution instead of 20 residuals and a factorisation) and
+        taken afresh otherwise. Converged when max |residual| < tol or, for a pseudo-time step, below
+        ``reduction`` (scaled rows: a relative error) or 1e-12 of where it started (the step's own round-off
+        floor grows as 1/dt).
+        Returns (X, Jacobians taken, max |residual|), or None if a fresh Jacobian finds no descent or the
+        updates (``max_iterations``, chord ones included) run out."""
         r = self.residual(X, X_old, dt)
         first = float(np.max(np.abs(r)))
         norm = float(np.linalg.norm(r))
-        for it in range(1, max_iterations + 1):
-            J = self.jacobian(X, X_old, dt, r)
-            try:
-                delta = -splu(J).solve(r)
-            except (RuntimeError, ValueError):
-                return None
+        lu = None
+        it = 0
+        jacobians = 0
+        while it < max_iterations:
+            it += 1
+            fresh = lu is None
+            if fresh:
+                jacobians += 1
+                try:
+                    # natural ordering: the band plus one dense row factorises with little fill
+                    lu = splu(self.jacobian(X, X_old, dt, r), permc_spec="NATURAL")
+                except (RuntimeError, ValueError):
+                    return None
+            delta = -lu.solve(r)
             if not np.all(np.isfinite(delta)):
                 return None
             D = delta.reshape(X.shape).copy()
@@ -320,7 +332,7 @@ class DriftSystem:
             # the linearisation of mu_reg(I) can ask for changes of ~10 in one cell while the rest is fine
             D[:-1, 2] = np.clip(D[:-1, 2], -max_psi_step, max_psi_step)
             lam = 1.0
-            for _ in range(12):
+            for _ in range(12 if fresh else 1):
                 trial = X + lam * D
                 rt = self.residual(trial, X_old, dt)
                 nt = float(np.linalg.norm(rt))
@@ -328,29 +340,41 @@ class DriftSystem:
                     break
                 lam *= 0.5
             else:
+                if not fresh:                   # the kept Jacobian is stale: take a fresh one, same update
+                    lu = None
+                    it -= 1
+                    continue
                 worst = float(np.max(np.abs(r)))
                 if self.verbose:
                     print(f"    newton {it}: no descent (max residual {worst:.3e})")
                 # a pseudo-time step whose residual is down to its round-off floor (~1e-16/dt) is done
-                return (X, it, worst) if reduction and worst < 1e-3 * first else None
+                done = reduction and worst < max(10.0 * reduction, 1e-9 * first)
+                return (X, jacobians, worst) if done else None
+            if nt > 0.5 * norm:
+                lu = None
             X, r, norm = trial, rt, nt
             worst = float(np.max(np.abs(r)))
             if self.verbose:
                 k = int(np.argmax(np.abs(r)))
-                print(f"    newton {it}: step {lam:.3g}, max residual {worst:.3e} (block {k // NB}, row {k % NB})")
-            if worst < tol or worst < reduction * first:
-                return X, it, worst
-        return (X, max_iterations, worst) if reduction >= 1.0 else None
+                print(f"    newton {it}: step {lam:.3g}{'' if fresh else ' (kept Jacobian)'}, max residual "
+                      f"{worst:.3e} (block {k // NB}, row {k % NB})")
+            if worst < tol or worst < max(reduction, 1e-12 * first):
+                return X, jacobians, worst
+        return (X, jacobians, worst) if reduction >= 1.0 else None
 
-    def march(self, X, dt0, tol, max_steps=1500, verbose=False, step_reduction=1e-3, step_iterations=6):
+    def march(self, X, dt0, tol, max_steps=1500, verbose=False, step_reduction=1e-6, step_iterations=6):
         """Backward-Euler pseudo-time march to the steady state: each step is solved by damped Newton (to a
-        residual reduction of ``step_reduction``), dt grows by 4 while Newton converges in <= 2 updates (by 2
+        scaled residual of ``step_reduction``, or of 1 % of the steady residual once that is smaller), dt grows by 4 while Newton converges in <= 2 updates (by 2
         in <= 4) and is cut by 4 when it fails; once the steady residual is below 1e-4 (or dt above 1 s) a
         steady Newton solve is tried from each new state."""
         dt = dt0
         total = 0
+        steady_norm = np.inf
         for steps in range(1, max_steps + 1):
-            out = self.newton(X, X, dt, tol=tol, max_iterations=step_iterations, reduction=step_reduction)
+            # each step to step_reduction, or to 1 % of the steady residual once that is smaller, so that the
+            # march keeps making progress when it is close
+            target = max(tol, min(step_reduction, 1e-2 * steady_norm))
+            out = self.newton(X, X, dt, tol=tol, max_iterations=3 * step_iterations, reduction=target)
             if out is None:
                 dt *= 0.25
                 if dt < 1e-14:
@@ -362,7 +386,7 @@ class DriftSystem:
             steady_norm = self.norm(X)
             if steady_norm < tol:
                 return X, total
-            steady = self.newton(X, tol=tol, max_iterations=6) if (dt > 1.0 or steady_norm < 1e-4) else None
+            steady = self.newton(X, tol=tol, max_iterations=8) if (dt > 1.0 or steady_norm < 1e-4) else None
             if verbose:
                 print(f"step {steps} dt {dt:.2e} s newton {its} steady residual {steady_norm:.2e}"
                       f"{' (steady Newton converged)' if steady else ''}")
