@@ -101,20 +101,22 @@ def test_clear_water_column_has_units():
 
 # --- the Euler-Euler model ---------------------------------------------------------------------------------
 def test_twophase_solve_returns_a_dataset_and_hits_a_shields_target():
-    case = bedload.load_case(ROOT / "examples" / "cases" / "r2d6s2.toml")
+    # the paper's model (drift velocity) near theta 0.1, where its solves take a second or two
+    case = bedload.load_case(ROOT / "examples" / "cases" / "r2d6s2.toml", **{"channel.water_depth": 4.0})
     at_depth = bedload.twophase.solve(case)
     assert isinstance(at_depth, xr.Dataset) and at_depth["phi"].dims == ("z",)
     assert_labelled(at_depth)
     assert float(at_depth["water_depth_d"]) == case.channel.water_depth
-    target = bedload.twophase.solve(case, shields=0.2)
-    assert float(target["shields"]) == pytest.approx(0.2, rel=0.01)
-    assert float(target["shields_target"]) == 0.2 and float(target["qs_star"]) > 0
+    target = bedload.twophase.solve(case, shields=0.12)
+    assert float(target["shields"]) == pytest.approx(0.12, rel=0.01)
+    assert float(target["shields_target"]) == 0.12 and float(target["qs_star"]) > 0
     assert float(target["water_depth_d"]) != case.channel.water_depth
     for bad in (-0.1, 0.0, 7, "a lot"):
         with pytest.raises(InputError, match="shields"):
             bedload.twophase.solve(case, shields=bad)
-    sweep = bedload.twophase.sweep(case, [0.1, 0.3])
-    np.testing.assert_allclose(sweep["shields"].values, [0.1, 0.3], rtol=0.01)
+    sweep = bedload.twophase.sweep(case, [0.08, 0.12])
+    np.testing.assert_allclose(sweep["shields"].values, [0.08, 0.12], rtol=0.01)
+    assert bool(np.all(sweep["suspension"].values))
 
 
 # --- coupled runs ---------------------------------------------------------------------------------------------

@@ -217,6 +217,7 @@ def test_dask_resources_limit_runs_per_worker(tmp_path):
 
 
 # --- report and cost --------------------------------------------------------------------------------------
+@pytest.mark.slow          # its EE curves are sweeps of the paper's (drift) model: about a minute
 def test_report_builds_with_every_figure(smoke_dir):
     out, summary, _ = smoke_dir
     index = report_command(out)
@@ -269,6 +270,7 @@ def test_cost_model_estimates_the_realistic_campaign(smoke_dir):
     assert all(r["particles"] > 12000 for r in estimate["runs"])
 
 
+@pytest.mark.slow
 def test_report_does_not_import_the_campaign_package_and_gets_the_cost_handed_in(smoke_dir):
     source = (ROOT / "src" / "bedload" / "plots" / "report.py").read_text()
     import re

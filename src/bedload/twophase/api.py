@@ -87,6 +87,8 @@ def water_depth_for_shields(case, target: float, *, rtol: float = 0.005, initial
     """
     if not target > 0:
         raise InputError(f"twophase: target Shields number must be > 0 (got {target})")
+    if solve_kwargs.get("suspension", True) and solve_kwargs.get("fluid", True):
+        return _depth_with_drift(case, target, rtol=rtol, initial=initial, guess=guess, **solve_kwargs)
     c = case.channel
     s1 = case.particles.density / case.fluid.density - 1.0
     depth = guess if guess else max(0.9 * target * s1 / math.sin(c.slope), 0.2)
@@ -216,12 +218,60 @@ def compare_suspension(case, shields_values: Sequence[float], progress=None, **s
     return ds
 
 
+def _drift_problem_maker(case, cells):
+    from bedload.twophase.model import _Problem
+
+    def make_problem(water_depth):
+        return _Problem(case.with_updates(channel={"water_depth": float(water_depth)}), cells, True, True, 400)
+    return make_problem
+
+
+def _follow_to(follow, path_theta, target, rtol):
+    """Advance the continuation ``follow`` until its Shields number is within ``rtol`` of ``target``
+    (secant steps in (log depth, log theta) along the branch); ``path_theta`` is its (depth, theta) list."""
+    for _ in range(200):
+        d1, th1 = path_theta[-1]
+        if abs(th1 / target - 1.0) <= rtol:
+            return
+        if len(path_theta) >= 2 and path_theta[-2][1] != th1:
+            d0, th0 = path_theta[-2]
+            slope = math.log(d1 / d0) / math.log(th1 / th0)
+        else:
+            slope = 1.0
+        entry = follow.advance(d1 * (target / th1) ** slope)
+        path_theta.append((entry[0], follow.shields(entry)))
+    raise ConvergenceError(f"twophase: no water depth found for Shields number {target}")
+
+
+def _depth_with_drift(case, target, *, rtol, initial=None, guess=None, cells=None, tol=1e-10, **solve_kwargs):
+    """:func:`water_depth_for_shields` for the drift model: the first solve at the bedload-only variant's depth
+    (or ``guess``), from ``initial`` when it is a drift solution; then continuation in the depth."""
+    from bedload.twophase.drift import DepthContinuation
+    from bedload.twophase.model import _finish_drift
+
+    unknown = set(solve_kwargs) - {"suspension", "fluid", "m_points", "verbose", "max_solves"}
+    if unknown:
+        raise InputError(f"twophase: options {sorted(unknown)} do not apply to the drift model")
+    if guess is None:
+        guess, start = water_depth_for_shields(case, target, rtol=0.02, suspension=False, cells=cells)
+    else:
+        start = None
+    if initial is None or initial.state.get("drift") is None:
+        initial = start if start is not None else solve(case.with_updates(channel={"water_depth": float(guess)}),
+                                                        cells, suspension=False)
+    follow = DepthContinuation(_drift_problem_maker(case, cells), guess, initial, cells=cells, tol=min(tol, 1e-10))
+    path_theta = [(guess, follow.shields(follow.last))]
+    _follow_to(follow, path_theta, target, rtol)
+    depth, prob, system, X = follow.last
+    return float(depth), _finish_drift(prob, system, X, follow.updates, "continuation")
+
+
 def _sweep_with_drift(case, targets, order, progress, rtol=0.005, cells=None, **solve_kwargs):
     """The drift model's sweep: the first target by :func:`water_depth_for_shields`, the others by following
     the solution in the water depth (:class:`bedload.twophase.drift.DepthContinuation`), each landing on the
     depth whose Shields number is within ``rtol`` of its target (secant steps in log depth, log theta)."""
     from bedload.twophase.drift import DepthContinuation
-    from bedload.twophase.model import _Problem, _finish_drift
+    from bedload.twophase.model import _finish_drift
 
     unknown = set(solve_kwargs) - {"suspension", "fluid", "tol", "m_points", "verbose"}
     if unknown:
@@ -234,27 +284,10 @@ def _sweep_with_drift(case, targets, order, progress, rtol=0.005, cells=None, **
     if progress is not None:
         progress(1, len(targets), sol)
 
-    def make_problem(water_depth):
-        return _Problem(case.with_updates(channel={"water_depth": float(water_depth)}), cells, True, True, 400)
-
-    follow = DepthContinuation(make_problem, depth, sol, cells=cells, tol=tol)
+    follow = DepthContinuation(_drift_problem_maker(case, cells), depth, sol, cells=cells, tol=tol)
     path_theta = [(depth, follow.shields(follow.last))]
     for done, i in enumerate(order[1:], start=2):
-        target = targets[i]
-        for _ in range(200):
-            d1, th1 = path_theta[-1]
-            if abs(th1 / target - 1.0) <= rtol:
-                break
-            if len(path_theta) >= 2 and path_theta[-2][1] != th1:
-                d0, th0 = path_theta[-2]
-                slope = math.log(d1 / d0) / math.log(th1 / th0)
-            else:
-                slope = 1.0
-            aim = d1 * (target / th1) ** slope
-            entry = follow.advance(aim)
-            path_theta.append((entry[0], follow.shields(entry)))
-        else:
-            raise ConvergenceError(f"twophase: no water depth found for Shields number {target}")
+        _follow_to(follow, path_theta, targets[i], rtol)
         depth, prob, system, X = follow.last
         sol = _finish_drift(prob, system, X, follow.updates, "continuation")
         results[i] = (depth, sol)
