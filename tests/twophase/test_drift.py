@@ -174,3 +174,26 @@ def test_sweep_from_bedload_into_weak_suspension():
         q = phi[ok] * v[ok]
         share.append(np.trapezoid(np.where(phi[ok] < 0.01, q, 0.0), z[ok]) / np.trapezoid(q, z[ok]))
     assert share[1] > share[0]
+
+
+def test_compare_suspension_writes_both_variants(tmp_path):
+    """`bedload twophase CASE --shields A:B:N --compare-suspension`: both sweeps in sweep.csv, told apart by
+    the suspension column (the drift first); without --shields it is refused as bad input."""
+    from bedload.errors import InputError
+    from bedload.twophase import run_command
+
+    case_file = tmp_path / "case.toml"
+    case_file.write_text(r2d6s2(4.0).to_toml())
+    paths = run_command(case_file, tmp_path / "out", shields="0.08:0.1:2", compare=True)
+    lines = paths["csv"].read_text().splitlines()
+    header = lines[0].split(",")
+    assert header[:4] == ["shields_target", "shields", "qs_star", "suspension"]
+    rows = [dict(zip(header, line.split(","))) for line in lines[1:]]
+    assert [r["suspension"] for r in rows] == ["true", "true", "false", "false"]
+    for r in rows:
+        assert abs(float(r["shields"]) / float(r["shields_target"]) - 1) < 0.005
+    # the drift transports more at the same Shields number
+    assert float(rows[0]["qs_star"]) > float(rows[2]["qs_star"])
+    assert paths["plot"].is_file()
+    with pytest.raises(InputError, match="compare-suspension"):
+        run_command(case_file, tmp_path / "other", compare=True)
