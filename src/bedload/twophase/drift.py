@@ -1,43 +1,45 @@
 """The Euler-Euler model with the drift velocity (turbulent suspension), solved on the fluid grid as the
 paper does it: every unknown together, backward-Euler pseudo-time marching to the steady state, with a
-steady Newton solve as the fast path (docs/twophase.md, "The drift (turbulent suspension) term").
+steady Newton solve as the fast path (docs/twophase.md, "The paper's model").
 
-Grid: the nodes z_0 = 0 ... z_n = h of the shared :class:`bedload.fluid.FluidColumn` carry the velocities;
-the n cells [z_c, z_{c+1}] between them (centred on the column's faces) carry the scalars, as in the
-paper's staggered grid ("velocities at the cell faces, scalars at the cell centres"). Unknowns:
+Grid (:func:`drift_grid`): the nodes z_0 = 0 ... z_n = h of a :class:`bedload.fluid.FluidColumn` carry the
+velocities and the mixing length; the n cells [z_c, z_{c+1}] between them (centred on the column's faces)
+carry the scalars, as in the paper's staggered grid ("velocities at the cell faces, scalars at the cell
+centres"). Unknowns, per block j (:data:`NB`):
 
-    nodes j:  u_j (fluid velocity, m/s), v_j (solid velocity, m/s)
+    nodes j:  u_j (fluid velocity, m/s), v_j (solid velocity, m/s), l_j (mixing length, m)
     cells c:  psi_c = ln I_c, the log of the inertial number
 
 The solid fraction of a cell is phi_c = phi(I_c) = phi_max/(1 + b I_c) (eq. phiIModif): psi is smooth from
 the creeping bed (I ~ 1e-7, phi_max - phi computed without cancellation) to the dilute tail (ln phi ~ -psi).
 The stresses follow from the paper's inverted rheology (section "Eulerian-Eulerian model"): with the shear
-rate gamma_c = (v_{c+1} - v_c)/dz,
+rate gamma_c = (v_{c+1} - v_c)/dz_c,
 
     P_c = rho_p (d gamma_c / I_c)^2,    tau_c = mu_reg(I_c) P_c sign(gamma_c)     (eqs. Ieq, muIeq)
 
-so no equation is algebraic and every unknown has a time derivative. Equations (per node / cell):
+so no equation is algebraic but the mixing length's. Equations (per node / cell):
 
     fluid x (eq. fluidXZ): the column's finite-volume rows, beta_j (u_j - v_j) the drag;
     solid x (eq. partXZ):  rho_p phi_j w_j dv_j/dt = tau_j - tau_{j-1} + [rho_p phi_j g sin a + beta_j (u_j - v_j)] w_j;
-    solid mass:            dz dphi_c/dt + Q_{c+1} - Q_c = 0,  Q_0 = Q_n = 0,
+    solid mass:            dz_c dphi_c/dt + Q_{c+1} - Q_c = 0,  Q_0 = Q_n = 0;
+    mixing length:         l_j - l_{j-1} = kappa dz (D_{j-1} + D_j)/2, D = (phi_m - min(phi, phi_m))/phi_m,
 
 with the wall-normal solid flux Q_j = (1 - phi_j)/K_j F_j at the interior nodes, F_j the wall-normal force
 imbalance of eq. partZZ with the drift velocity (u_d)_z = -(nu_t/phi) dphi/dz in the drag (eq. drag):
 
-    F_j = -(P_j - P_{j-1})/dz - (rho_p - rho_f) g cos a phi_up - K_j nu_t,j (phi_j - phi_{j-1})/dz,
+    F_j = -(P_j - P_{j-1})/dz_j - (rho_p - rho_f) g cos a (phi_w - TAIL_FLOOR phi_max) - K_j nu_t,j (phi_j - phi_{j-1})/dz_j,
 
-K = beta/phi = (3/4)(rho_f/d) C_D |w|, |w| = |(u - v, u_d)|, and nu_t the column's eddy viscosity
-(1 - phi) l_m^2 |du/dz|. The settling term is upwinded (phi_up: the cell above the node), the paper's
-upwind advection; with central weights the discrete Rouse balance has no positive solution once
-w_s dz / nu_t > 2. (1 - phi)/K is the mobility that the drag gives the solid relative to the fluid
-(mixture continuity); it sets the pseudo-time path only: the steady state is F = 0 at every interior node,
-which in the dilute limit (P_p ~ phi^2 negligible) is the Rouse balance nu_t dphi/dz = -w_s phi.
+K = beta/phi = (3/4)(rho_f/d) C_D |w|, |w| = |(u - v, u_d)|, nu_t the column's eddy viscosity
+(1 - phi) l_m^2 |du/dz|, and phi_w the Scharfetter-Gummel weighting of the two cells
+(:meth:`DriftSystem.settling_weights`: central where the profile is resolved, upwind, as the paper's
+advection, in an unresolved tail). (1 - phi)/K is the mobility that the drag gives the solid relative to
+the fluid (mixture continuity); it sets the pseudo-time path only: the steady state is F = 0 at every
+interior node, which in the dilute limit (P_p ~ phi^2 negligible) is the Rouse balance nu_t dphi/dz = -w_s phi.
 
 The sum of the mass rows telescopes, so the solid volume is conserved exactly; one of them (the cell nearest
-phi_max/2, where phi responds to psi) is replaced by the volume, sum_c phi_c dz = V, which keeps the steady
-limit non-singular. The Jacobian is taken by finite differences coloured on the block band (15 residual
-evaluations) with l_m held fixed (it is an integral over the column); the solve is a sparse LU.
+phi_max/2, where phi responds to psi) is replaced by the volume, sum_c phi_c dz_c = V, which keeps the steady
+limit non-singular. The Jacobian is taken by finite differences coloured on the block band (20 residual
+evaluations) and factorised by sparse LU in natural order.
 """
 
 from __future__ import annotations
@@ -50,14 +52,12 @@ from scipy.sparse.linalg import splu
 
 from bedload.errors import ConvergenceError, InputError
 from bedload.fluid import FluidColumn
-from bedload.laws.dimensionless import inertial_dry
 from bedload.laws.drag import drag_speed_product, settling_velocity
-from bedload.laws.transport import einstein_number, transport_rate
 from bedload.twophase.rheology import regularised_friction
 
 PSI_MIN, PSI_MAX = -40.0, 300.0
 """Bounds on psi = ln I inside the closures (I ~ 4e-18 in the bed; phi ~ 1e-130 phi_max in the tail): they
-keep exp() finite and are never active in a converged state of the cases we solve (checked in ``_finish``)."""
+keep exp() finite; a converged state that reaches them is refused (``bedload.twophase.model._finish_drift``)."""
 
 TAIL_FLOOR = 1e-20
 """The dilute tail is the Rouse-type profile above phi = TAIL_FLOOR phi_max: the weight term acts on
@@ -378,7 +378,6 @@ class DriftSystem:
             if out is None:
                 dt *= 0.25
                 if dt < 1e-14:
-                    self.last_state = X
                     raise ConvergenceError(f"twophase (drift): pseudo-time step failed even at dt = {dt:.1e} s")
                 continue
             X, its, _ = out
