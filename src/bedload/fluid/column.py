@@ -152,10 +152,10 @@ class FluidColumn:
 
     def _face_coefficients(self, phi, lm=None):
         """(1-phi) nu_f and the mixing-length factor c = (1-phi) l_m^2 on the faces (``lm``: l_m at the
-        nodes, default from ``phi``)."""
-        phi_f = 0.5 * (phi[1:] + phi[:-1])
+        nodes, default from ``phi``; with ``lm`` given, leading batch axes are allowed)."""
+        phi_f = 0.5 * (phi[..., 1:] + phi[..., :-1])
         lm = self.mixing_length(phi) if lm is None else lm
-        lm_f = 0.5 * (lm[1:] + lm[:-1])
+        lm_f = 0.5 * (lm[..., 1:] + lm[..., :-1])
         return (1.0 - phi_f) * self.nu_f, (1.0 - phi_f) * lm_f**2
 
     def stresses(self, phi=0.0, u=None) -> tuple[np.ndarray, np.ndarray]:
@@ -181,14 +181,7 @@ class FluidColumn:
         w = self._width
         visc, mix = self._face_coefficients(phi, mixing)
         grad = np.diff(u) / self._dz
-        flux = visc * grad + mix * np.abs(grad) * grad             # (S + R)/rho_f on the faces
-        slope_force = (1.0 - phi) * self.g * np.sin(self.slope) * w
-        drag = beta / self.rho_f * (u - vp) * w
-        inertia = np.zeros(n) if dt is None else (1.0 - phi) * w * (u - u_old) / dt
-        residual = -inertia + slope_force - drag
-        residual[:-1] += flux
-        residual[1:] -= flux
-        residual[0] = -u[0]                                        # no slip
+        residual = self.residual(u, u_old, dt, phi, beta, vp, mixing)
         # tangent of the face flux with respect to grad
         k = visc + (2.0 if newton else 1.0) * mix * np.abs(grad)
         coeff = k / self._dz
@@ -202,6 +195,24 @@ class FluidColumn:
         lower[:-1] = -coeff                                        # d(row j+1)/d(u_j)
         diag[0], upper[1] = 1.0, 0.0
         return residual, np.vstack((upper, diag, lower))
+
+    def residual(self, u, u_old, dt, phi, beta, vp, mixing=None):
+        """The residual of :meth:`residual_and_jacobian` alone; with ``mixing`` given, the arrays may carry
+        leading batch axes (the nodes last), e.g. the perturbed states of a finite-difference Jacobian."""
+        w = self._width
+        visc, mix = self._face_coefficients(phi, mixing)
+        grad = np.diff(u, axis=-1) / self._dz
+        flux = visc * grad + mix * np.abs(grad) * grad             # (S + R)/rho_f on the faces
+        slope_force = (1.0 - phi) * self.g * np.sin(self.slope) * w
+        drag = beta / self.rho_f * (u - vp) * w
+        residual = slope_force - drag
+        if dt is not None:
+            residual = residual - (1.0 - phi) * w * (u - u_old) / dt
+        residual = residual + np.zeros(np.shape(u))
+        residual[..., :-1] += flux
+        residual[..., 1:] -= flux
+        residual[..., 0] = -u[..., 0]                              # no slip
+        return residual
 
     def _iterate(self, dt, phi, beta, vp, newton, max_iterations, tol):
         u_old = self.u

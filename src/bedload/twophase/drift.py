@@ -123,36 +123,36 @@ class DriftSystem:
         """phi at the nodes: the control-volume average (half of each adjacent cell; the end nodes own half
         a cell), so sum_j w_j phi_j = sum_c dz_c phi_c."""
         dz = self.dz
-        inner = (phi_c[1:] * dz[1:] + phi_c[:-1] * dz[:-1]) / (dz[1:] + dz[:-1])
-        return np.concatenate(([phi_c[0]], inner, [phi_c[-1]]))
+        inner = (phi_c[..., 1:] * dz[1:] + phi_c[..., :-1] * dz[:-1]) / (dz[1:] + dz[:-1])
+        return np.concatenate((phi_c[..., :1], inner, phi_c[..., -1:]), axis=-1)
 
     def closures(self, X):
-        """Every field the rows need (SI), for the state X (shape (n+1, NB))."""
+        """Every field the rows need (SI), for the state X (shape (..., n+1, NB): leading axes batch states)."""
         p = self.p
         r = p.rheology
-        u, v, lm = X[:, 0], X[:, 1], X[:, 3]
-        psi = np.clip(X[:-1, 2], PSI_MIN, PSI_MAX)
+        u, v, lm = X[..., 0], X[..., 1], X[..., 3]
+        psi = np.clip(X[..., :-1, 2], PSI_MIN, PSI_MAX)
         inertial = np.exp(psi)
         phi_c = r.phi_max / (1.0 + r.dilatancy * inertial)
         phi = self.nodes(phi_c)
-        gamma = np.diff(v) / self.dz
+        gamma = np.diff(v, axis=-1) / self.dz
         mu = regularised_friction(r, inertial, p.reg)
         bagnold = p.rho_p * (p.d / inertial) ** 2                  # P / gamma^2 (kg/m)
         pressure = bagnold * gamma**2
         tau = mu * bagnold * gamma * np.abs(gamma)
-        grad = np.diff(u) / self.dz
-        lm_f = 0.5 * (lm[1:] + lm[:-1])
-        nut_c = (1.0 - 0.5 * (phi[1:] + phi[:-1])) * lm_f**2 * np.abs(grad)
-        nut = np.zeros(self.n + 1)
-        nut[1:-1] = 0.5 * (nut_c[1:] + nut_c[:-1])
-        dphi = np.zeros(self.n + 1)
-        dphi[1:-1] = np.diff(phi_c) / self.dzn
-        ud = np.zeros(self.n + 1)
-        ud[1:-1] = -self.drift * nut[1:-1] * dphi[1:-1] / phi[1:-1]
+        grad = np.diff(u, axis=-1) / self.dz
+        lm_f = 0.5 * (lm[..., 1:] + lm[..., :-1])
+        nut_c = (1.0 - 0.5 * (phi[..., 1:] + phi[..., :-1])) * lm_f**2 * np.abs(grad)
+        nut = np.zeros_like(u)
+        nut[..., 1:-1] = 0.5 * (nut_c[..., 1:] + nut_c[..., :-1])
+        dphi = np.zeros_like(u)
+        dphi[..., 1:-1] = np.diff(phi_c, axis=-1) / self.dzn
+        ud = np.zeros_like(u)
+        ud[..., 1:-1] = -self.drift * nut[..., 1:-1] * dphi[..., 1:-1] / phi[..., 1:-1]
         slip = np.hypot(u - v, ud)
         k = 0.75 * p.rho_f / p.d * drag_speed_product(slip, p.d, p.nu_f, phi, p.law)   # beta/phi
         beta = phi * k
-        beta[0] = 0.0
+        beta[..., 0] = 0.0
         return dict(u=u, v=v, psi=psi, I=inertial, phi_c=phi_c, phi=phi, gamma=gamma, mu=mu, P=pressure,
                     tau=tau, nut=nut, dphi=dphi, ud=ud, K=k, beta=beta, lm=lm)
 
@@ -170,11 +170,12 @@ class DriftSystem:
         p = self.p
         bi = p.rheology.dilatancy * c["I"]
         d_pressure = 2.0 * c["P"] * (1.0 + bi) / (c["phi_c"] * bi)          # dP/dphi at fixed gamma (Pa)
-        k = c["K"][1:-1]
+        k = c["K"][..., 1:-1]
         # harmonic mean over the two cells: where phi drops by orders of magnitude from one cell to the next
         # (the top of a thin tail) the lesser diffusivity decides, and the weight goes upwind
-        d_node = 2.0 * d_pressure[1:] * d_pressure[:-1] / np.maximum(d_pressure[1:] + d_pressure[:-1], 1e-300)
-        nu = self.drift * c["nut"][1:-1] + d_node / k
+        d_hi, d_lo = d_pressure[..., 1:], d_pressure[..., :-1]
+        d_node = 2.0 * d_hi * d_lo / np.maximum(d_hi + d_lo, 1e-300)
+        nu = self.drift * c["nut"][..., 1:-1] + d_node / k
         pe = p.weight / k * self.dzn / np.maximum(nu, 1e-300)
         pe = np.minimum(pe, 1e300)
         small = pe < 1e-4
@@ -187,9 +188,10 @@ class DriftSystem:
         """F at the interior nodes 1..n-1 (N/m^3): eq. partZZ with the drift; the weight of the node takes
         phi from the two cells with :meth:`settling_weights`."""
         theta = self.settling_weights(c)
-        phi_w = theta * c["phi_c"][1:] + (1.0 - theta) * c["phi_c"][:-1]
-        return (-np.diff(c["P"]) / self.dzn - self.p.weight * (phi_w - TAIL_FLOOR * self.p.rheology.phi_max)
-                - self.drift * c["K"][1:-1] * c["nut"][1:-1] * c["dphi"][1:-1])
+        phi_w = theta * c["phi_c"][..., 1:] + (1.0 - theta) * c["phi_c"][..., :-1]
+        return (-np.diff(c["P"], axis=-1) / self.dzn
+                - self.p.weight * (phi_w - TAIL_FLOOR * self.p.rheology.phi_max)
+                - self.drift * c["K"][..., 1:-1] * c["nut"][..., 1:-1] * c["dphi"][..., 1:-1])
 
     # --- residual -----------------------------------------------------------------------------------
     def mixing_rows(self, phi, lm):
@@ -199,8 +201,8 @@ class DriftSystem:
         col = self.column
         damping = (col.mixing_phi_max - np.minimum(phi, col.mixing_phi_max)) / col.mixing_phi_max
         rl = np.empty_like(lm)
-        rl[0] = lm[0]
-        rl[1:] = np.diff(lm) - col.kappa * self.dz * 0.5 * (damping[1:] + damping[:-1])
+        rl[..., 0] = lm[..., 0]
+        rl[..., 1:] = np.diff(lm, axis=-1) - col.kappa * self.dz * 0.5 * (damping[..., 1:] + damping[..., :-1])
         return rl
 
     def rows(self, X, X_old, dt):
@@ -212,13 +214,14 @@ class DriftSystem:
         n, w, dz = self.n, self.w, self.dz
         u, v, phi, beta = c["u"], c["v"], c["phi"], c["beta"]
         u_old = None if dt is None else X_old[:, 0]
-        rf, _ = self.column.residual_and_jacobian(u, u_old, dt, phi, beta, v, True, mixing=lm)
+        rf = self.column.residual(u, u_old, dt, phi, beta, v, mixing=lm)
         tau = c["tau"]
-        rs = (p.streamwise * phi + beta * (u - v)) * w + np.concatenate((tau, [0.0]))
-        rs[1:] -= tau
-        q = np.zeros(n + 1)
-        q[1:-1] = (1.0 - phi[1:-1]) / c["K"][1:-1] * self.wall_normal_force(c)
-        rm = -(q[1:] - q[:-1])
+        rs = (p.streamwise * phi + beta * (u - v)) * w
+        rs[..., :-1] += tau
+        rs[..., 1:] -= tau
+        q = np.zeros_like(u)
+        q[..., 1:-1] = (1.0 - phi[..., 1:-1]) / c["K"][..., 1:-1] * self.wall_normal_force(c)
+        rm = -np.diff(q, axis=-1)
         if dt is not None:
             c_old = self.phi_cells(X_old[:-1, 2])
             rs -= p.rho_p * phi * w * (v - X_old[:, 1]) / dt
@@ -226,19 +229,20 @@ class DriftSystem:
         return rf, rs, rm, self.mixing_rows(phi, lm), c
 
     def residual(self, X, X_old=None, dt=None):
-        """Scaled residual (flat, interleaved per block), each row O(1) for an O(1) relative error."""
+        """Scaled residual (flat, interleaved per block), each row O(1) for an O(1) relative error; for a
+        batch of states X (shape (..., n+1, NB)) one flat residual per state."""
         rf, rs, rm, rl, c = self.rows(X, X_old, dt)
         p = self.p
-        R = np.zeros((self.n + 1, NB))
-        R[:, 0] = rf / (self.g_sin * p.h)
-        R[0, 0] = X[0, 0] / self.velocity_scale
-        R[1:, 1] = rs[1:] / (p.rho_p * c["phi"][1:] * self.w[1:] * self.g_sin)
-        R[0, 1] = X[0, 1] / self.velocity_scale
-        R[:-1, 2] = rm / ((c["phi_c"] + TAIL_FLOOR * p.rheology.phi_max) * self.ws)
-        R[self.mass_cell, 2] = (np.dot(self.dz, c["phi_c"]) - p.volume) / p.volume
-        R[-1, 2] = X[-1, 2]
-        R[:, 3] = rl / (self.column.kappa * self.dz[0])
-        return R.ravel()
+        R = np.zeros(X.shape)
+        R[..., 0] = rf / (self.g_sin * p.h)
+        R[..., 0, 0] = X[..., 0, 0] / self.velocity_scale
+        R[..., 1:, 1] = rs[..., 1:] / (p.rho_p * c["phi"][..., 1:] * self.w[1:] * self.g_sin)
+        R[..., 0, 1] = X[..., 0, 1] / self.velocity_scale
+        R[..., :-1, 2] = rm / ((c["phi_c"] + TAIL_FLOOR * p.rheology.phi_max) * self.ws)
+        R[..., self.mass_cell, 2] = (np.sum(self.dz * c["phi_c"], axis=-1) - p.volume) / p.volume
+        R[..., -1, 2] = X[..., -1, 2]
+        R[..., 3] = rl / (self.column.kappa * self.dz[0])
+        return R.reshape(X.shape[:-2] + (-1,))
 
     velocity_scale = 1.0   # m/s, for the two no-slip rows
 
@@ -282,11 +286,11 @@ class DriftSystem:
     def jacobian(self, X, X_old, dt, r0):
         x = X.ravel()
         h = self.steps(X)
-        diffs = np.empty((len(self.colors), x.size))
+        # the perturbed states of all colours in one batched evaluation
+        xp = np.repeat(x[None, :], len(self.colors), axis=0)
         for k, cl in enumerate(self.colors):
-            xp = x.copy()
-            xp[cl] += h[cl]
-            diffs[k] = self.residual(xp.reshape(X.shape), X_old, dt) - r0
+            xp[k, cl] += h[cl]
+        diffs = self.residual(xp.reshape((len(self.colors),) + X.shape), X_old, dt) - r0
         vals = diffs[self.col_color[self._cols], self._rows] / h[self._cols]
         # the volume row, analytically: d(dz sum phi_c / V)/d psi_c
         r = self.p.rheology
