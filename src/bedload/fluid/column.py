@@ -205,10 +205,8 @@ class FluidColumn:
         flux = visc * grad + mix * np.abs(grad) * grad             # (S + R)/rho_f on the faces
         slope_force = (1.0 - phi) * self.g * np.sin(self.slope) * w
         drag = beta / self.rho_f * (u - vp) * w
-        residual = slope_force - drag
-        if dt is not None:
-            residual = residual - (1.0 - phi) * w * (u - u_old) / dt
-        residual = residual + np.zeros(np.shape(u))
+        inertia = 0.0 if dt is None else (1.0 - phi) * w * (u - u_old) / dt
+        residual = -inertia + slope_force - drag + np.zeros(np.shape(u))
         residual[..., :-1] += flux
         residual[..., 1:] -= flux
         residual[..., 0] = -u[..., 0]                              # no slip
