@@ -577,47 +577,57 @@ class DepthContinuation:
         _, reyn = system.column.stresses(c["phi"], X[:, 0])
         return float(np.max(reyn) / ((prob.rho_p - prob.rho_ref) * prob.g * prob.d))
 
-    def solve_at(self, depth, march_to=None):
-        """The drift solution at ``depth`` (d), from the predictor of the last two path points (Newton), or
-        if Newton fails by a pseudo-time march from the last one, at ``march_to`` (default ``depth``); it is
-        appended to the path."""
-        prob = self.make_problem(depth)
-        system = DriftSystem(prob, 1.0, self.cells)
+    def _predict(self, system, depth):
+        """The secant extrapolation of the last two path points to ``depth``, on ``system``'s grid."""
         (d1, _, s1, X1) = self.path[-1]
         X = _on_grid(system, s1, X1)
         if len(self.path) >= 2:
             (d0, _, s0, X0) = self.path[-2]
             X = X + (X - _on_grid(system, s0, X0)) * (depth - d1) / (d1 - d0)
-        system.set_mass_cell(X)
-        out = system.newton(X, tol=self.tol, max_iterations=10)
-        if out is None:
-            if march_to is not None and march_to != depth:
-                depth = march_to
-                prob = self.make_problem(depth)
-                system = DriftSystem(prob, 1.0, self.cells)
-            start = _on_grid(system, s1, X1)
-            start[:-1, 2] = _match_volume(system, start[:-1, 2])
-            system.set_mass_cell(start)
-            Xs, its = system.march(start, 1e-4, self.tol)
-            path = "march"
-        else:
-            Xs, its, _ = out
-            path = "newton"
+        return X
+
+    def _record(self, depth, prob, system, X, path, its):
         self.updates += its
         if self.verbose:
             print(f"  depth {depth:.4f} d: {path} {its}")
-        self.path.append((depth, prob, system, Xs))
+        self.path.append((depth, prob, system, X))
         return self.path[-1], path, its
 
+    def solve_at(self, depth):
+        """The drift solution at ``depth`` (d) by Newton from the predictor; None if Newton fails."""
+        prob = self.make_problem(depth)
+        system = DriftSystem(prob, 1.0, self.cells)
+        X = self._predict(system, depth)
+        system.set_mass_cell(X)
+        out = system.newton(X, tol=self.tol, max_iterations=40)       # chord updates included
+        if out is None:
+            return None
+        return self._record(depth, prob, system, out[0], "newton", out[1])
+
+    def march_to(self, depth):
+        """The drift solution at ``depth`` (d) by a pseudo-time march from the last path point."""
+        prob = self.make_problem(depth)
+        system = DriftSystem(prob, 1.0, self.cells)
+        start = _on_grid(system, self.path[-1][2], self.path[-1][3])
+        start[:-1, 2] = _match_volume(system, start[:-1, 2])
+        system.set_mass_cell(start)
+        X, its = system.march(start, 1e-4, self.tol)
+        return self._record(depth, prob, system, X, "march", its)
+
     def advance(self, limit):
-        """One step towards the depth ``limit`` (d): Newton from the predictor at most ``step`` away (the step
-        grows by 1.5 after an easy solve); if that fails, a march straight to ``limit`` (a march costs about
-        the same whatever the distance, so there is no point in short ones) and the step is halved."""
+        """One step towards the depth ``limit`` (d): Newton from the predictor at most ``step`` away, the step
+        grown by 1.5 after an easy solve and cut by 3 (twice at most, down to 0.3 %) after a failed one (a
+        Newton attempt costs ~10 Jacobians, a march 100-700); if Newton still fails, a march straight to
+        ``limit`` (it costs about the same whatever the distance)."""
         d1 = self.last[0]
-        near = min(d1 * (1.0 + self.step), limit) if limit > d1 else max(d1 / (1.0 + self.step), limit)
-        entry, path, its = self.solve_at(near, march_to=limit)
-        if path == "newton" and its <= 5:
-            self.step = min(self.step * 1.5, 0.25)
-        elif path == "march":
-            self.step = max(self.step * 0.5, 0.01)
-        return entry
+        for _ in range(3):
+            near = min(d1 * (1.0 + self.step), limit) if limit > d1 else max(d1 / (1.0 + self.step), limit)
+            done = self.solve_at(near)
+            if done is not None:
+                if done[2] <= 3:
+                    self.step = min(self.step * 1.5, 0.25)
+                return done[0]
+            if self.step <= 0.003:
+                break
+            self.step = max(self.step / 3.0, 0.003)
+        return self.march_to(limit)[0]
