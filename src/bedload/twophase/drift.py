@@ -550,11 +550,11 @@ def _on_grid(system, source_system, X):
 class DepthContinuation:
     """Drift solutions followed in the water depth (natural-parameter continuation with a secant predictor).
 
-    Newton's radius of convergence in the depth is a few per cent (the yield point of the bed moves through
-    the cells), far less than the step between the points of a sweep, and a pseudo-time march from the last
-    solution costs 50-300 Newton updates. Following the branch in steps of 2-10 % of the depth, each
-    started from the extrapolation of the two previous solutions on the same fixed-spacing grid, costs about
-    five updates per step. ``make_problem(depth)`` returns the model's ``_Problem`` at a water depth (in d)."""
+    Newton's radius of convergence in the depth is 1-3 % (the yield point of the bed moves through the
+    cells), less than the step between the points of a sweep, and a pseudo-time march from the last
+    solution costs 100-700 Jacobians. Following the branch in steps of 0.3-25 % of the depth (adapted to
+    Newton's success), each started from the extrapolation of the two previous solutions on the same
+    fixed-spacing grid, costs 3-5 Jacobians per step. ``make_problem(depth)`` returns the model's ``_Problem`` at a water depth (in d)."""
 
     def __init__(self, make_problem, depth, solution, cells=None, tol=1e-10, verbose=False):
         self.make_problem = make_problem
