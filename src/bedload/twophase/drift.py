@@ -554,7 +554,8 @@ class DepthContinuation:
     cells), less than the step between the points of a sweep, and a pseudo-time march from the last
     solution costs 100-700 Jacobians. Following the branch in steps of 0.3-25 % of the depth (adapted to
     Newton's success), each started from the extrapolation of the two previous solutions on the same
-    fixed-spacing grid, costs 3-5 Jacobians per step. ``make_problem(depth)`` returns the model's ``_Problem`` at a water depth (in d)."""
+    fixed-spacing grid, costs 3-5 Jacobians per step. ``make_problem(depth)`` returns the model's
+    ``_Problem`` at a water depth (in d)."""
 
     def __init__(self, make_problem, depth, solution, cells=None, tol=1e-10, verbose=False):
         self.make_problem = make_problem
