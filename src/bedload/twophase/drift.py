@@ -391,7 +391,7 @@ class DriftSystem:
                 k = int(np.argmax(np.abs(r)))
                 print(f"    newton {it}: step {lam:.3g}{'' if fresh else ' (kept Jacobian)'}, max residual "
                       f"{worst:.3e} (block {k // NB}, row {k % NB})")
-            if worst < tol or worst < max(reduction, 1e-12 * first):
+            if worst < tol or (reduction and worst < max(reduction, 1e-12 * first)):
                 return X, jacobians, worst
         return (X, jacobians, worst) if reduction >= 1.0 else None
 
@@ -442,7 +442,8 @@ class DriftSystem:
         rs = rs.copy()
         rs[0] = 0.0
         sc = p.stress_scale
-        force = self.wall_normal_force(c) / (p.weight * c["phi_c"][1:])
+        # relative to the buoyant weight of the node's solid, floored like the rows (the tail's 1e-20 phi_max)
+        force = self.wall_normal_force(c) / (p.weight * (c["phi_c"][1:] + TAIL_FLOOR * p.rheology.phi_max))
         return dict(fluid=float(np.max(np.abs(rf)) / sc), mixing=float(np.max(np.abs(rl)) / (self.column.kappa * self.dz[0])),
                     solid=float(np.max(np.abs(rs)) / (sc * p.rho_ref)),
                     wall_normal=float(np.max(np.abs(force))),
