@@ -47,7 +47,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.sparse as sp
 from scipy.linalg.lapack import dgbtrf, dgbtrs
 
 from bedload.errors import ConvergenceError, InputError
@@ -299,17 +298,10 @@ class DriftSystem:
         volume_row = self.dz * (-r.phi_max * bi / (1.0 + bi) ** 2) / self.p.volume
         return vals, volume_row
 
-    def jacobian(self, X, X_old, dt, r0):
-        """The Jacobian as a sparse matrix (for checks; Newton uses :meth:`factorised_jacobian`)."""
-        vals, volume_row = self._jacobian_entries(X, X_old, dt, r0)
-        rows = np.concatenate((self._rows, np.full(self.n, self.mass_cell * NB + 2)))
-        cols = np.concatenate((self._cols, np.arange(self.n) * NB + 2))
-        return sp.csc_matrix((np.concatenate((vals, volume_row)), (rows, cols)), shape=(self.N, self.N))
-
     def factorised_jacobian(self, X, X_old, dt, r0):
         """A solver for J delta = b: the band (the interleaved blocks reach 2 blocks either side) factorised by
         LAPACK's banded LU, the dense volume row added by Sherman-Morrison (in the band it is replaced by
-        the unit row of its own unknown). Same answer as a general sparse LU (5e-12), 2x cheaper."""
+        the unit row of its own unknown). Same answer as a general sparse LU (5e-12 measured), 2x cheaper."""
         vals, volume_row = self._jacobian_entries(X, X_old, dt, r0)
         kl = ku = BAND
         ab = np.zeros((2 * kl + ku + 1, self.N))
@@ -509,13 +501,12 @@ def _match_volume(system, psi):
     return np.where(mid, psi + 0.5 * (lo + hi), psi)
 
 
-def solve_drift(prob, initial, *, drift=1.0, cells=None, tol=1e-10, dt0=None, force_march=False, verbose=False,
-                predicted=None):
+def solve_drift(prob, initial, *, drift=1.0, cells=None, tol=1e-10, dt0=None, force_march=False, verbose=False):
     """The steady state with the drift velocity for the problem ``prob`` (a model ``_Problem``), from the
     solution ``initial`` (bedload-only or drift, any grid). Returns (X, system, iterations, path)."""
     system = DriftSystem(prob, drift, cells)
     system.verbose = verbose
-    X = initial_state(system, initial) if predicted is None else predicted(system)
+    X = initial_state(system, initial)
     system.set_mass_cell(X)
     path = "newton"
     out = None if force_march else system.newton(X, tol=tol, max_iterations=8)

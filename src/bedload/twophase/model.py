@@ -184,7 +184,7 @@ class _Problem:
         scale = np.sqrt(p / self.rho_p) / self.d
         return np.sign(mu) * inertial * scale, dinertial * scale / p, inertial
 
-    def _system(self, phi, p_faces, ud, x, x_old, dt):
+    def _system(self, phi, p_faces, x, x_old, dt):
         """Residual and (3,3)-banded Newton matrix (minus the Jacobian) of the backward-Euler step dt
         (None: steady) for the unknowns x = (u_j, v_j, tau_{j+1/2}) interleaved per node j.
         Rows per node: fluid momentum (shared column), solid momentum, constitutive law on face j+1/2
@@ -196,7 +196,7 @@ class _Problem:
         w = self.column.control_widths
         dz = self.dz
         phi_eff = np.maximum(phi, PHI_FLOOR)
-        slip = np.hypot(u - v, ud)
+        slip = np.abs(u - v)
         if self.fluid_on:
             beta = drag_coupling_coefficient(phi_eff, slip, self.d, self.rho_f, self.nu_f, self.law)
             beta_t = drag_coupling_coefficient(phi_eff, 2.0 * slip, self.d, self.rho_f, self.nu_f, self.law)
@@ -282,19 +282,19 @@ class _Problem:
         """g sin(a) (rho_f h + rho_p V) / rho_ref: the total shear stress at the bottom (m^2/s^2)."""
         return self.g * self.sin_a * (self.h * self.rho_f + self.rho_p * self.volume) / self.rho_ref
 
-    def steady_residual(self, phi, p_faces, ud, x):
-        res, _, beta, (res_f, res_s, res_c) = self._system(phi, p_faces, ud, x, x, None)
+    def steady_residual(self, phi, p_faces, x):
+        res, _, beta, (res_f, res_s, res_c) = self._system(phi, p_faces, x, x, None)
         sc = self.stress_scale
         vs = max(np.max(np.abs(x[1::3])), 1e-3) / self.d
         return float(np.max(np.abs(res_f)) / sc), float(np.max(np.abs(res_s)) / sc), \
             float(np.max(np.abs(res_c)) / vs), beta
 
-    def step(self, phi, p_faces, ud, x_old, dt, tol=1e-11, max_iterations=60):
+    def step(self, phi, p_faces, x_old, dt, tol=1e-11, max_iterations=60):
         """One backward-Euler pseudo-time step (dt None: steady) solved by Newton; None if it failed."""
         x = x_old.copy()
         sc = self.stress_scale
         for it in range(max_iterations):
-            res, ab, _, (rf, rs, rc) = self._system(phi, p_faces, ud, x, x_old, dt)
+            res, ab, _, (rf, rs, rc) = self._system(phi, p_faces, x, x_old, dt)
             vs = max(np.max(np.abs(x[1::3])), 1e-3) / self.d
             norm = max(np.max(np.abs(rf)) / sc, np.max(np.abs(rs)) / sc, np.max(np.abs(rc)) / vs)
             if not np.isfinite(norm):
@@ -357,7 +357,6 @@ def solve(case, cells: int | None = None, suspension: bool = True, fluid: bool =
         dt = None
     if dt is None:
         dt = 0.01 * math.sqrt(prob.h / (prob.g * prob.sin_a))
-    ud = np.zeros(n)
     zf = 0.5 * (prob.z[1:] + prob.z[:-1])
     residual = np.inf
     dm = np.diff(m)
@@ -369,7 +368,7 @@ def solve(case, cells: int | None = None, suspension: bool = True, fluid: bool =
         phi, _, m_edges = prob.bin(zm, np.zeros_like(zm))
         p_faces = prob.pressure_faces(m_edges)
         for _ in range(30):
-            new = prob.step(phi, p_faces, ud, x, dt)
+            new = prob.step(phi, p_faces, x, dt)
             if new is not None:
                 break
             dt *= 0.25
@@ -377,7 +376,7 @@ def solve(case, cells: int | None = None, suspension: bool = True, fluid: bool =
             raise ConvergenceError(f"twophase: pseudo-time step failed even at dt = {dt:.2e} s")
         x = new
         u, v = x[0::3], x[1::3]
-        res_f, res_s, res_c, beta = prob.steady_residual(phi, p_faces, ud, x)
+        res_f, res_s, res_c, beta = prob.steady_residual(phi, p_faces, x)
         # target phi(m) = phi(I(mu)) with mu = tau_p / P_p interpolated in m between the fluid faces
         target = prob.target_phi(m_edges, x[2::3][:-1], p_faces)
         change = target - phim
@@ -419,7 +418,7 @@ def solve(case, cells: int | None = None, suspension: bool = True, fluid: bool =
             _refuse_capped(prob)
         raise ConvergenceError(f"twophase: no convergence in {max_iterations} iterations "
                                f"(relative residual {residual:.3e} > {tol:.1e})")
-    return _finish(prob, x, zm, phim, phi, p_faces, ud, beta, it, residual, dt)
+    return _finish(prob, x, zm, phim, phi, p_faces, beta, it, residual, dt)
 
 
 def _refuse_capped(prob):
@@ -434,7 +433,7 @@ def _refuse_capped(prob):
                            "top of the bed: no steady bedload state")
 
 
-def _finish(prob, x, zm, phim, phi, p_faces, ud, beta, iterations, residual, dt) -> TwoPhaseSolution:
+def _finish(prob, x, zm, phim, phi, p_faces, beta, iterations, residual, dt) -> TwoPhaseSolution:
     """Package the converged state; refuse it if it relies on the continuation beyond mu_cap."""
     u, v, tau = x[0::3], x[1::3], x[2::3][:-1]
     loaded = p_faces > 0
@@ -444,7 +443,7 @@ def _finish(prob, x, zm, phim, phi, p_faces, ud, beta, iterations, residual, dt)
         _refuse_capped(prob)
     if zm[0] > prob.h * (1.0 - 1e-12):
         raise ConvergenceError("twophase: the solid phase reaches the free surface: no steady bedload state")
-    res_f, res_s, res_c, beta = prob.steady_residual(phi, p_faces, ud, x)
+    res_f, res_s, res_c, beta = prob.steady_residual(phi, p_faces, x)
     column = prob.column
     if prob.fluid_on:
         visc, reyn = column.stresses(phi, u)
@@ -468,7 +467,7 @@ def _finish(prob, x, zm, phim, phi, p_faces, ud, beta, iterations, residual, dt)
         z=prob.z.copy(), phi=phi, vx_p=v.copy(), vx_f=u.copy(), p_p=to_nodes(p_faces), tau_p=to_nodes(tau),
         mu=to_nodes(np.nan_to_num(mu_f, nan=0.0)), I_dry=to_nodes(np.nan_to_num(i_f, nan=0.0)),
         shear_rate=to_nodes(grad), reynolds_stress=to_nodes(reyn), viscous_stress=to_nodes(visc),
-        drift_velocity=ud.copy(), qs=qs, qs_star=qs_star, shields=shields,
+        drift_velocity=np.zeros_like(prob.z), qs=qs, qs_star=qs_star, shields=shields,
         residual=float(max(residual, res_f, res_s, res_c)), iterations=iterations, fluid_residual=res_f,
         solid_residual=max(res_s, res_c), mixture_residual=mix, solid_volume=float(np.trapezoid(phi, prob.z)),
         bed_surface=float(zm[0]), water_depth_d=prob.case.channel.water_depth, z_faces=zf,
