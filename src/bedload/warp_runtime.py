@@ -81,7 +81,7 @@ def cuda_available() -> bool:
     return wp.get_cuda_device_count() > 0
 
 
-KERNEL_MODULES = ("bedload.dem.laws", "bedload.dem.kernels", "bedload.coupling.fluid_forces")
+KERNEL_MODULES = ("bedload.dem.laws", "bedload.dem.kernels", "bedload.coupling.fluid_forces", "bedload.coarse.kernels")
 
 
 def warm_kernel_cache(device: str = "cpu") -> None:
