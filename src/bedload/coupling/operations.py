@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bedload.coarse import BlockAverager, contact_stress, kinetic_stress
+from bedload.coarse import BlockAverager
 from bedload.coupling.averaging import load_above
 from bedload.coupling.schedule import Operation, Periodic, periods_in
 from bedload.errors import SimulationError
@@ -106,13 +106,14 @@ class ProfileSampler(Operation):
         z_faces = fluid.z_faces
         pos, vel, radii = snap["positions"], snap["velocities"], snap["radii"]
         masses = sim.system_masses
-        sigma_kin = kinetic_stress(grid, pos[:, 2], radii, masses, vel, weights=snap["weights"])
-        c = sim.system.contacts()  # i mobile; force on i by j; branch from i to j
-        con = contact_stress(grid, pos[c.i, 2], c.branch, -c.force, fixed=sim.system_fixed[c.j],
-                             contact_offset=c.contact_point - pos[c.i])
         phi, v = snap["phi"], snap["v"]
+        fixed = sim.system_fixed
+        # the compiled twins of kinetic_stress and contact_stress (bedload.coarse.kernels)
+        sigma_kin = sim.profiles.kinetic_stress(pos, radii, masses, vel, mean_velocity=v)
+        c = sim.system.contacts()  # i mobile; force on i by j; branch from i to j
+        con = sim.profiles.contact_stress(pos, fixed, c.i, c.j, c.force, c.branch, c.contact_point)
         qs, qs_star = sim.transport_scalars(phi, v[:, 0])
-        mobile = ~sim.system_fixed
+        mobile = ~fixed
         load = sim.external_forces(pos[mobile], vel[mobile], masses[mobile], snap["fluid_felt"])
         return {
             "phi": phi,

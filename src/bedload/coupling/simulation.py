@@ -25,6 +25,7 @@ import numpy as np
 
 from bedload.case import Case
 from bedload.coarse import SliceGrid
+from bedload.coarse.kernels import DeviceProfiles
 from bedload.coupling.averaging import ProfileTransfer, hat_density, lump_into_fluid, particle_profiles
 from bedload.coupling.fluid_forces import FLUID_FORCE_KERNELS
 from bedload.coupling.schedule import Operation
@@ -78,6 +79,7 @@ class CoupledSimulation:
         lx, ly = case.cell_size
         self.grid = SliceGrid.from_bounds(0.0, fluid.height, case.numerics.slice_thickness * d, lx, ly)
         self.transfer = ProfileTransfer(self.grid, fluid.z)
+        self.profiles = DeviceProfiles(self.grid, device)  # phi, <v>^s and the stresses on the slices
         self.period = 0                          # completed fluid periods
         self.phase = "spinup"
         self.averaging_start = None              # period at which averaging began
@@ -218,27 +220,27 @@ class CoupledSimulation:
         """Average the grains onto the slices, advance the fluid one period, hand u_f(z) back."""
         pos, vel, radii = self._particle_arrays()
         drag_nodes, beta = self.take_drag_averages()
-        weights, prof = particle_profiles(self.grid, pos[:, 2], radii, vel)
-        phi = np.minimum(self.transfer.average(prof["phi"]), PHI_CAP)
+        phi_slices, v_slices = self.profiles.solid_profiles(pos, radii, vel)
+        phi = np.minimum(self.transfer.average(phi_slices), PHI_CAP)
         u_old = self.fluid.u
         v_eff = np.where(beta > 0, u_old - drag_nodes / np.where(beta > 0, beta, 1.0), 0.0)
         state = self.fluid.step(self.case.numerics.fluid_period, phi=phi, beta=beta, vp=v_eff)
         self._phi_nodes = phi
         self._upload_fluid()
-        self.last = {"weights": weights, "positions": pos, "velocities": vel, "radii": radii,
-                     "phi": prof["phi"], "vx_p": prof["v"][:, 0],
+        self.last = {"positions": pos, "velocities": vel, "radii": radii,
+                     "phi": phi_slices, "vx_p": v_slices[:, 0],
                      "drag_density": np.interp(self.grid.centres, self.fluid.z, drag_nodes),
                      "drag_density_nodes": drag_nodes, "beta_nodes": beta,
                      "reynolds_stress_faces": state.reynolds_stress, "viscous_stress_faces": state.viscous_stress,
                      "phi_nodes": phi}
 
     def particle_snapshot(self) -> dict:
-        """The grains now: positions, velocities, radii, their exact sliced volumes, phi and <v>^s on the
-        slices, and the fluid profile (u, phi at the nodes) they are feeling."""
+        """The grains now: positions, velocities, radii, phi and <v>^s on the slices (from their exact sliced
+        volumes), and the fluid profile (u, phi at the nodes) they are feeling."""
         pos, vel, radii = self._particle_arrays()
-        weights, prof = particle_profiles(self.grid, pos[:, 2], radii, vel)
-        return {"weights": weights, "positions": pos, "velocities": vel, "radii": radii, "phi": prof["phi"],
-                "v": prof["v"], "fluid_felt": (self.fluid.u.copy(), self._phi_nodes.copy())}
+        phi, v = self.profiles.solid_profiles(pos, radii, vel)
+        return {"positions": pos, "velocities": vel, "radii": radii, "phi": phi, "v": v,
+                "fluid_felt": (self.fluid.u.copy(), self._phi_nodes.copy())}
 
     def external_forces(self, positions, velocities, masses, fluid_felt) -> np.ndarray:
         """Gravity + buoyancy + drag (N, shape (M, 3)) on grains in the fluid profile ``fluid_felt`` (u and phi
