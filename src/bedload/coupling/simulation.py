@@ -44,27 +44,32 @@ PHI_CAP = 0.9
 overlap one another, so their slices can exceed any packing; the cap keeps (1 - phi)^-n finite there."""
 
 
-COUPLED_SKIN = 0.3
-"""Verlet skin of the coupled runs (/ d). The lists are rebuilt as soon as one grain has moved half the skin,
-and in a coupled run the saltating grains at the bed surface cover the DEM's default 0.1 d / 2 in about 5
-steps (el_h9: a rebuild every 4.4 steps, half of the step's cost); with 0.3 d a rebuild comes every 12
-steps for 1.4x more Verlet entries, which cost little since only touching pairs do the contact's work
-(el_h9: 28 % less CPU per step, flat from 0.3 to 0.6 d; docs/commands/bench.md). The skin decides only
-which pairs are watched, never a force: trajectories are the same to the bit."""
+COUPLED_SKINS = (0.1, 0.6, 40)
+"""Verlet skins of the coupled runs: (skin of a grain at rest / d, largest skin / d, horizon in steps). At
+each neighbour build a grain gets the skin it needs to last the horizon at its current speed, between the two
+(:class:`bedload.dem.DemParams`). In a coupled run the saltating grains at the bed surface (~1.6 m/s) cross
+half of one uniform skin of 0.1 d in ~5 steps and forced a rebuild of every row that often, while the bed
+under them barely moves: with one skin of 0.3 d a rebuild came every 12.4 steps (el_h9), with these per-grain
+skins one comes every 24 steps and the rows are 25 % shorter (3.5 instead of 4.6 entries per grain),
+because the bed keeps the small skin (el_h9: 15 % less CPU per coupled step; docs/commands/bench.md). The
+skins decide only which pairs are watched, never a force: trajectories are the same to the bit."""
 
 
 def dem_params(case: Case):
-    """The DEM parameters of a case (stiffness from the case or the rigid-grain rule; skin COUPLED_SKIN d,
-    or less where the cell is too small for it)."""
+    """The DEM parameters of a case (stiffness from the case or the rigid-grain rule; skins COUPLED_SKINS,
+    the largest one reduced where the cell is too small for it)."""
     from bedload.dem import DemParams
 
     derived = case.derived()
     lx, ly = case.cell_size
     p = case.particles
-    skin = max(min(COUPLED_SKIN * p.diameter, min(lx, ly) / 3.0 - p.diameter), 0.1 * p.diameter)
+    rest, most, horizon = COUPLED_SKINS
+    skin = rest * p.diameter
+    max_skin = max(min(most * p.diameter, min(lx, ly) / 3.0 - p.diameter), skin)
     return DemParams(diameter=p.diameter, density=p.density, restitution=p.restitution, friction=p.friction,
                      stiffness_n=derived.stiffness, time_step=None, gravity=case.gravity_vector,
-                     cell_x=lx, cell_y=ly, step_fraction=p.time_step_fraction, skin=skin)
+                     cell_x=lx, cell_y=ly, step_fraction=p.time_step_fraction, skin=skin, max_skin=max_skin,
+                     skin_horizon=horizon)
 
 
 class CoupledSimulation:

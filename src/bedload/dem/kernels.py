@@ -3,14 +3,21 @@
 One step is the rebuild (``clear_cells``, ``link_cells``, ``build_neighbors``, ``close_rebuild``, launched
 under a conditional on the rebuild flag: a CUDA conditional node, a recorded branch on the CPU),
 ``contact_forces`` and ``integrate`` (which raises the rebuild flag when a grain has moved more than half
-the skin since the last build). Force hooks run between the last two.
+its own drift allowance since the last build). Force hooks run between the last two.
 
-Neighbour rows hold, for each mobile grain i, the grains j within ``r_i + r_j + skin`` that are either
+Each grain gets, at every build, a drift allowance a_i: half the skin for a grain at rest, more for a grain
+that moves, so that it lasts ``skin_horizon`` steps at the speed it has (between half the skin and half
+``max_skin``). Neighbour rows hold, for each mobile grain i, the grains j within ``r_i + r_j + a_i + a_j`` that
+are either
 mobile with ``j > i`` or fixed, sorted by index, with the tangential spring and the dashpot coefficient of
 each pair (the dashpot depends on the two masses only, so the rebuild stores it): every pair is held once,
 computed once, and its force added to i and subtracted from j (plain adds on the CPU, where a launch runs
 serially, so trajectories there are bit-reproducible; atomics on CUDA). Rows of fixed grains are empty.
-Cells are linked lists (``heads`` per cell, ``next`` per grain), periodic in x and y, clamped in z.
+The rows are complete while every grain stays within its own allowance of where it was at the build (then
+no pair left out can have closed the margin a_i + a_j), which ``integrate`` checks. With a uniform allowance
+(``max_skin = skin``) this is the classical Verlet rule of half the skin.
+Cells are linked lists (``heads`` per cell for the mobile grains, ``heads[n_cells + cell]`` for the fixed
+ones, ``next`` per grain), periodic in x and y, clamped in z, at least ``2 r_max + max_skin`` wide.
 """
 
 
@@ -48,6 +55,12 @@ def dem_kernels(real) -> SimpleNamespace:
         cy = wrap_index(int(wp.floor(p[1] * inv_w[1])), dims[1])
         cz = wp.clamp(int(wp.floor((p[2] - z0) * inv_w[2])), 0, dims[2] - 1)
         return wp.vec3i(cx, cy, cz)
+
+    @wp.func
+    def drift_allowance(speed: real, horizon: real, least: real, most: real) -> real:
+        """How far (m) a grain moving at ``speed`` (m/s) may drift before its rows are rebuilt: the distance it
+        covers in ``horizon`` (s), between ``least`` and ``most`` (half the skin and half the largest skin)."""
+        return wp.clamp(speed * horizon, least, most)
 
     @wp.func
     def sort_row(nb_tmp: wp.array2d(dtype=wp.int32), i: int, count: int):
@@ -116,7 +129,7 @@ def dem_kernels(real) -> SimpleNamespace:
 
     @wp.kernel
     def clear_cells(heads: wp.array(dtype=wp.int32)):
-        """Empty the linked list of every cell (first kernel of a rebuild)."""
+        """Empty the linked lists of every cell, mobile and fixed (first kernel of a rebuild)."""
         heads[wp.tid()] = -1
 
     @wp.kernel
@@ -129,19 +142,30 @@ def dem_kernels(real) -> SimpleNamespace:
     @wp.kernel
     def link_cells(
         x: wp.array(dtype=vec3),
+        v: wp.array(dtype=vec3),
+        fixed: wp.array(dtype=wp.int32),
         flag: wp.array(dtype=wp.int32),
         inv_w: vec3,
         z0: real,
         dims: wp.vec3i,
+        horizon: real,
+        least: real,
+        most: real,
+        allowance: wp.array(dtype=real),
         heads: wp.array(dtype=wp.int32),
         next_in_cell: wp.array(dtype=wp.int32),
     ):
-        """Push every grain onto the linked list of its cell (only when a rebuild is due)."""
+        """Give every grain its drift allowance and push it onto the linked list of its cell (only when a
+        rebuild is due): mobile grains onto ``heads[c]``, fixed ones onto ``heads[n_cells + c]``. A serial
+        launch (the CPU) pushes in index order, so each list then runs in decreasing index."""
         i = wp.tid()
         if flag[0] == 0:
             return
+        allowance[i] = drift_allowance(wp.length(v[i]), horizon, least, most)
         c = cell_of(x[i], inv_w, z0, dims)
-        next_in_cell[i] = wp.atomic_exch(heads, (c[2] * dims[1] + c[1]) * dims[0] + c[0], i)
+        n_cells = dims[0] * dims[1] * dims[2]
+        slot = (c[2] * dims[1] + c[1]) * dims[0] + c[0] + wp.where(fixed[i] != 0, n_cells, 0)
+        next_in_cell[i] = wp.atomic_exch(heads, slot, i)
 
     @wp.kernel
     def build_neighbors(
@@ -157,7 +181,8 @@ def dem_kernels(real) -> SimpleNamespace:
         next_in_cell: wp.array(dtype=wp.int32),
         lx: real,
         ly: real,
-        skin: real,
+        allowance: wp.array(dtype=real),
+        lists_decreasing: int,
         nb_count: wp.array(dtype=wp.int32),
         nb: wp.array2d(dtype=wp.int32),
         nb_tmp: wp.array2d(dtype=wp.int32),
@@ -168,8 +193,8 @@ def dem_kernels(real) -> SimpleNamespace:
         reference: wp.array(dtype=vec3),
         overflow: wp.array(dtype=wp.int32),
     ):
-        """Rebuild the sorted Verlet row of grain i, carry its springs over and store the dashpot of each pair
-        (only when a rebuild is due)."""
+        """Rebuild the sorted Verlet row of grain i (the pairs within r_i + r_j + a_i + a_j), carry its springs
+        over and store the dashpot of each pair (only when a rebuild is due)."""
         i = wp.tid()
         if flag[0] == 0:
             return
@@ -178,8 +203,12 @@ def dem_kernels(real) -> SimpleNamespace:
         if fixed[i] != 0:
             nb_count[i] = 0
             return
-        ri = radius[i] + skin
+        ri = radius[i] + allowance[i]
         c = cell_of(xi, inv_w, z0, dims)
+        n_cells = dims[0] * dims[1] * dims[2]
+        # the mobile partners of row i have j > i: in lists of decreasing index the walk stops at the first
+        # j <= i (half the candidates never visited); lists in any order (CUDA) are walked to the end
+        stop = wp.where(lists_decreasing != 0, i, -1)
         cap = nb.shape[1]
         count = int(0)
         for ox in range(wp.min(3, dims[0])):
@@ -189,15 +218,23 @@ def dem_kernels(real) -> SimpleNamespace:
                 for oz in range(3):
                     cz = c[2] - 1 + oz
                     if cz >= 0 and cz < dims[2]:
-                        j = heads[(cz * dims[1] + cy) * dims[0] + cx]
-                        while j >= 0:
-                            # every candidate is written to the next free slot and kept only if it belongs
-                            # to the row (a select, not a branch: about half the candidates fail each test,
-                            # unpredictably); slot ``cap`` of nb_tmp is the scratch slot of a full row
+                        cell = (cz * dims[1] + cy) * dims[0] + cx
+                        # every candidate is written to the next free slot and kept only if it belongs
+                        # to the row (a select, not a branch: most candidates fail the test, unpredictably);
+                        # slot ``cap`` of nb_tmp is the scratch slot of a full row
+                        j = heads[cell]
+                        while j > stop:
                             b = minimum_image(x[j] - xi, lx, ly)
-                            reach = ri + radius[j]
-                            owned = wp.where(j > i, 1, wp.where(fixed[j] != 0, 1, 0))
-                            near = wp.where(wp.dot(b, b) < reach * reach, owned, 0)
+                            reach = ri + radius[j] + allowance[j]
+                            near = wp.where(wp.dot(b, b) < reach * reach, wp.where(j > i, 1, 0), 0)
+                            nb_tmp[i, wp.min(count, cap)] = j
+                            count = count + near
+                            j = next_in_cell[j]
+                        j = heads[n_cells + cell]
+                        while j >= 0:
+                            b = minimum_image(x[j] - xi, lx, ly)
+                            reach = ri + radius[j] + allowance[j]
+                            near = wp.where(wp.dot(b, b) < reach * reach, 1, 0)
                             nb_tmp[i, wp.min(count, cap)] = j
                             count = count + near
                             j = next_in_cell[j]
@@ -295,12 +332,13 @@ def dem_kernels(real) -> SimpleNamespace:
         dt: real,
         lx: real,
         ly: real,
-        max_drift2: real,
+        allowance: wp.array(dtype=real),
         flag: wp.array(dtype=wp.int32),
         status: wp.array(dtype=wp.int32),
         step: wp.array(dtype=wp.int64),
     ):
-        """Semi-implicit Euler (leapfrog) update of grain i; raises the rebuild flag past the skin criterion.
+        """Semi-implicit Euler (leapfrog) update of grain i; raises the rebuild flag once it has drifted more than
+        its allowance since the last build.
 
         ``v += dt ((F_contact + F_external) / m + g)``, ``omega += dt T / I``, ``x += dt v``, x and y
         wrapped into the cell. ``status[0] = 1`` marks a
@@ -334,7 +372,8 @@ def dem_kernels(real) -> SimpleNamespace:
         v[i] = vi
         w[i] = wi
         drift = minimum_image(xi - reference[i], lx, ly)
-        if wp.dot(drift, drift) > max_drift2:
+        a = allowance[i]
+        if wp.dot(drift, drift) > a * a:
             flag[0] = 1
         if not wp.isfinite(wp.dot(xi, xi) + wp.dot(vi, vi) + wp.dot(wi, wi)):
             status[0] = 1

@@ -85,6 +85,12 @@ class DemParams:
     spheres); ``skin=None`` means ``0.1 * diameter``. ``dtype`` is ``"float64"`` (default) or
     ``"float32"``. ``max_neighbors`` bounds the Verlet list of one particle (a run that overflows it
     raises :class:`~bedload.errors.SimulationError`).
+
+    Verlet skins (m): at each neighbour build a grain moving at speed |v| gets the skin
+    ``clamp(2 |v| skin_horizon dt, skin, max_skin)`` (it may drift half of it before the next build), so
+    a fast grain no longer forces a rebuild every few steps while the bed keeps short rows.
+    ``max_skin=None`` means ``skin`` and ``skin_horizon = 0`` means one skin for all grains (the classical
+    Verlet list).
     """
 
     diameter: float
@@ -100,6 +106,8 @@ class DemParams:
     dtype: str = "float64"
     step_fraction: float = 0.1
     max_neighbors: int = 24
+    max_skin: float | None = None
+    skin_horizon: float = 0.0
 
     def __post_init__(self):
         def positive(name):
@@ -122,6 +130,13 @@ class DemParams:
             object.__setattr__(self, "skin", 0.1 * self.diameter)
         if not 0.0 < self.skin <= self.diameter:
             raise InputError(f"skin must be in (0, diameter] (m), got {self.skin}")
+        if self.max_skin is None:
+            object.__setattr__(self, "max_skin", self.skin)
+        if not self.skin <= self.max_skin <= 2.0 * self.diameter:
+            raise InputError(f"max_skin must be in [skin, 2 diameter] = [{self.skin:.4g}, {2 * self.diameter:.4g}] m, "
+                             f"got {self.max_skin}")
+        if not (isinstance(self.skin_horizon, (int, float)) and 0.0 <= self.skin_horizon <= 1e4):
+            raise InputError(f"skin_horizon must be in [0, 1e4] steps, got {self.skin_horizon!r}")
         if self.time_step is None:
             object.__setattr__(self, "time_step", self.step_fraction * self.reference_duration)
         positive("time_step")
@@ -134,9 +149,9 @@ class DemParams:
             raise InputError(f"dtype must be 'float64' or 'float32', got {self.dtype!r}")
         if not (isinstance(self.max_neighbors, int) and 4 <= self.max_neighbors <= 256):
             raise InputError(f"max_neighbors must be an integer in [4, 256], got {self.max_neighbors!r}")
-        min_cell = 3.0 * (self.diameter + self.skin)
+        min_cell = 3.0 * (self.diameter + self.max_skin)
         if min(self.cell_x, self.cell_y) < min_cell:
-            raise InputError(f"cell_x and cell_y must be at least 3 (diameter + skin) = {min_cell:.4g} m")
+            raise InputError(f"cell_x and cell_y must be at least 3 (diameter + max_skin) = {min_cell:.4g} m")
 
     @property
     def mass(self) -> float:

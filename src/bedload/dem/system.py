@@ -122,6 +122,7 @@ class ParticleSystem:
         self.torque = zeros_vec(n)
         self.external_force = zeros_vec(n)
         self.reference = vec_array(positions)
+        self.drift_allowance = wp.full(n, 0.5 * params.skin, dtype=getattr(wp, params.dtype), device=dev)  # m
         self.neighbor_count = wp.zeros(n, dtype=wp.int32, device=dev)
         self.neighbors = wp.zeros((n, maxnb), dtype=wp.int32, device=dev)
         self._neighbors_tmp = wp.zeros((n, maxnb + 1), dtype=wp.int32, device=dev)  # + the scratch slot
@@ -149,6 +150,7 @@ class ParticleSystem:
             "radii": self.radii,
             "fixed": self.fixed,
             "reference_positions": self.reference,
+            "drift_allowance": self.drift_allowance,
             "neighbor_count": self.neighbor_count,
             "neighbors": self.neighbors,
             "springs": self.springs,
@@ -159,8 +161,13 @@ class ParticleSystem:
         }
         state = {name: np.array(array.numpy(), copy=True) for name, array in arrays.items()}
         state["fixed"] = state["fixed"].astype(bool)
-        state["skin"] = np.array(self.params.skin)  # the skin the rows were built with (m)
+        state["skin"] = np.array(self._skin_rule)  # the rule the rows were built with: skin, max_skin (m), horizon
         return state
+
+    @property
+    def _skin_rule(self) -> tuple[float, float, float]:
+        p = self.params
+        return (p.skin, p.max_skin, float(p.skin_horizon))
 
     @classmethod
     def from_state(cls, params: DemParams, state: dict[str, np.ndarray], device: str = "cpu") -> ParticleSystem:
@@ -191,8 +198,11 @@ class ParticleSystem:
             ("rebuilds", system.rebuild_counter),
         ):
             array.assign(wp.array(np.ascontiguousarray(state[name]), dtype=array.dtype, device=system.device))
-        if "skin" not in state or float(state["skin"]) != params.skin:
-            # rows built with another skin (or by an older version) are not safe for this one's drift
+        if "drift_allowance" in state and np.array_equal(np.ravel(state.get("skin")), system._skin_rule):
+            system.drift_allowance.assign(wp.array(np.ascontiguousarray(state["drift_allowance"]),
+                                                   dtype=system.drift_allowance.dtype, device=system.device))
+        else:
+            # rows built with other skins (or by an older version) are not safe for this one's drift
             # criterion: rebuild them at the next step (the lists decide no force, so nothing else changes)
             system.rebuild_flag.fill_(1)
         system._fill_damping()
@@ -291,20 +301,20 @@ class ParticleSystem:
         neighbour rows are sorted by index)."""
         z = self.positions.numpy()[:, 2]
         lo, hi = float(z.min()), float(z.max())
-        cutoff = 2.0 * self._max_radius + self.params.skin
+        cutoff = 2.0 * self._max_radius + self.params.max_skin
         grid = self._grid
         if lo < grid.z0 or hi > grid.z_top or (grid.z_top - grid.z0) > 2.0 * (hi - lo) + 8.0 * cutoff:
             self._regrid(lo, hi)
 
     def _regrid(self, z_lo: float, z_hi: float) -> None:
         p = self.params
-        cutoff = 2.0 * self._max_radius + p.skin
+        cutoff = 2.0 * self._max_radius + p.max_skin  # the widest pair margin: a_i + a_j <= max_skin
         nx = max(1, int(p.cell_x // cutoff))
         ny = max(1, int(p.cell_y // cutoff))
         z0 = z_lo - 2.0 * cutoff
         nz = max(1, int(math.ceil((z_hi - z0) / cutoff)) + 2)
         self._grid = _Grid((nx / p.cell_x, ny / p.cell_y, 1.0 / cutoff), z0, (nx, ny, nz))
-        self._heads = wp.full(nx * ny * nz, -1, dtype=wp.int32, device=self.device)
+        self._heads = wp.full(2 * nx * ny * nz, -1, dtype=wp.int32, device=self.device)  # mobile, fixed lists
         self._bind_launches()
         self._graphs.clear()
 
@@ -320,13 +330,22 @@ class ParticleSystem:
         self._law_inputs = [lx, ly, *law]
         self._rebuild = [
             (k.clear_cells, self._heads.shape[0], [self._heads]),
-            (k.link_cells, n, [self.positions, self.rebuild_flag, inv_w, z0, dims, self._heads, self._next_in_cell]),
+            (
+                k.link_cells,
+                n,
+                [
+                    self.positions, self.velocities, self.fixed, self.rebuild_flag, inv_w, z0, dims,
+                    r(p.skin_horizon * p.time_step), r(0.5 * p.skin), r(0.5 * p.max_skin), self.drift_allowance,
+                    self._heads, self._next_in_cell,
+                ],
+            ),
             (
                 k.build_neighbors,
                 n,
                 [
                     self.positions, self.radii, self.inv_mass, self.fixed, self.rebuild_flag, inv_w, z0, dims,
-                    self._heads, self._next_in_cell, lx, ly, r(p.skin), self.neighbor_count, self.neighbors,
+                    self._heads, self._next_in_cell, lx, ly, self.drift_allowance, int(self.device.is_cpu),
+                    self.neighbor_count, self.neighbors,
                     self._neighbors_tmp, self.springs, r(p.stiffness_n), r(p.damping_factor), self._damping,
                     self.reference, self.status[1:],
                 ],
@@ -348,7 +367,7 @@ class ParticleSystem:
             [
                 self.positions, self.velocities, self.angular_velocities, self.force, self.torque,
                 self.external_force, self.inv_mass, self.inv_inertia, self.fixed, self.reference,
-                vec3(*p.gravity), dt, lx, ly, r((0.5 * p.skin) ** 2), self.rebuild_flag, self.status,
+                vec3(*p.gravity), dt, lx, ly, self.drift_allowance, self.rebuild_flag, self.status,
                 self.step_counter,
             ],
         )
@@ -433,6 +452,7 @@ class ParticleSystem:
         arrays = [
             self.positions, self.velocities, self.angular_velocities, self.radii, self.inv_mass,
             self.inv_inertia, self.fixed, self.force, self.torque, self.external_force, self.reference,
+            self.drift_allowance,
             self.neighbor_count, self.neighbors, self._neighbors_tmp, self.springs, self._damping, self._next_in_cell,
             self._heads,
         ]
