@@ -170,7 +170,14 @@ def host_parts(sim, reps: int = 20) -> dict:
     sampler, health = ops["ProfileSampler"], ops["HealthCheck"]
     out["profile sample"] = timed(lambda: sampler.sample(sim, sim.particle_snapshot()))
     out["  of which particle_snapshot"] = timed(sim.particle_snapshot)
+    snap = sim.particle_snapshot()  # the kinetic stress reuses its sliced volumes, as in the sampler
+    pos, vel, radii, fixed = snap["positions"], snap["velocities"], snap["radii"], sim.system_fixed
+    c = sim.system.contacts()
+    out["  of which kinetic stress"] = timed(lambda: sim.profiles.kinetic_stress(pos, radii, sim.system_masses, vel,
+                                                                                  snap["v"]))
     out["  of which contacts()"] = timed(sim.system.contacts)
+    out["  of which contact stress"] = timed(lambda: sim.profiles.contact_stress(pos, fixed, c.i, c.j, c.force,
+                                                                                  c.branch, c.contact_point))
     out["health check"] = timed(lambda: health.act(sim))
     return out
 
