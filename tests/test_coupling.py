@@ -216,6 +216,17 @@ def test_resume_is_bit_for_bit(case_file, tmp_path):
     assert straight.series["qs_star"] == resumed.series["qs_star"]
 
 
+def test_resume_while_averaging_is_bit_for_bit(case_file, tmp_path):
+    """Resumed in the averaging phase, the first profile sample (inside the first period) reads the last fluid
+    update of the checkpoint: the profiles and the state are those of the run that never stopped."""
+    straight, _ = run_case(case_file, tmp_path / "a", until=0.5)
+    stopped, _ = run_case(case_file, tmp_path / "b", until=0.39)  # the next period samples
+    assert stopped.phase == "averaging" and stopped.averaging_start < stopped.period
+    resumed, _ = run_case(None, tmp_path / "b", resume=True, until=0.5)
+    a, b = load_state(tmp_path / "a/checkpoint.npz"), load_state(tmp_path / "b/checkpoint.npz")
+    assert [k for k in a if k != "clock/wall_time" and not np.array_equal(a[k], b[k])] == []
+
+
 def test_complete_run_writes_profiles_with_units(case_file, tmp_path):
     import xarray as xr
 

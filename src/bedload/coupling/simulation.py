@@ -328,6 +328,8 @@ class CoupledSimulation:
         out["clock/wall_time"] = np.array(self.wall_time)
         for key, values in self.series.items():
             out[f"series/{key}"] = np.asarray(values, dtype=float)
+        for key, value in self.last.items():  # what the operations read of the last fluid update
+            out[f"last/{key}"] = np.asarray(value)
         for op in self.operations:
             averager = getattr(op, "averager", None)
             if averager is not None:
@@ -366,6 +368,7 @@ class CoupledSimulation:
         sim.steady_reached = bool(state["clock/steady_reached"])
         sim.wall_time = float(state["clock/wall_time"])
         sim.series = {k.removeprefix("series/"): list(v) for k, v in state.items() if k.startswith("series/")}
+        sim.last = {k.removeprefix("last/"): np.array(v) for k, v in state.items() if k.startswith("last/")}
         sim._restored = state
         return sim
 
