@@ -123,11 +123,12 @@ def kernel_parts(sim) -> dict:
 
 def step_ns(sim, state, periods: int, hooks: bool, skin: float | None = None) -> tuple[float, float, float]:
     """(CPU ns per grain-step of the whole step, rebuilds per step) over ``periods`` fluid periods, from
-    ``state`` (restored in place), with or without the force hooks; ``skin`` (m) replaces the system's."""
+    ``state`` (restored in place), with or without the force hooks; ``skin`` (m): one skin for all grains
+    instead of the system's rule."""
     import dataclasses
 
     s = sim.system
-    params = s.params if skin is None else dataclasses.replace(s.params, skin=skin)
+    params = s.params if skin is None else dataclasses.replace(s.params, skin=skin, max_skin=skin, skin_horizon=0)
     state = dict(state, rebuild_flag=np.ones_like(state["rebuild_flag"]))
     restored = type(s).from_state(params, state)
     if hooks:
@@ -190,18 +191,22 @@ def main() -> None:
     parser.add_argument("--periods", type=int, default=20)
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--kernels-only", action="store_true", help="only the kernels, then stop")
-    parser.add_argument("--skin", type=float, default=None, help="skin (/ d) of the DEM instead of the case's")
-    parser.add_argument("--skins", type=float, nargs="*", default=None, help="skins (/ d) to sweep, then stop")
+    parser.add_argument("--skin-rule", type=float, nargs=3, default=None, metavar=("REST", "MAX", "HORIZON"),
+                        help="per-grain skins instead of the coupling's: at rest / d, largest / d, horizon (steps)")
+    parser.add_argument("--skins", type=float, nargs="*", default=None,
+                        help="uniform skins (/ d) to sweep, then stop")
     args = parser.parse_args()
     import tempfile
 
-    if args.skin is not None:  # the coupling's DEM parameters with another skin
+    if args.skin_rule is not None:  # the coupling's DEM parameters with other skins
         import dataclasses
 
         from bedload.coupling import simulation
 
         own = simulation.dem_params
-        simulation.dem_params = lambda case: dataclasses.replace(own(case), skin=args.skin * case.d)
+        rest, most, horizon = args.skin_rule
+        simulation.dem_params = lambda case: dataclasses.replace(own(case), skin=rest * case.d,
+                                                                 max_skin=most * case.d, skin_horizon=horizon)
     with tempfile.TemporaryDirectory() as out:
         sim = prepared(args.case, args.state, args.spinup, Path(out))
         s = sim.system
@@ -213,6 +218,8 @@ def main() -> None:
             "verlet_entries_per_grain": float(s.neighbor_count.numpy().sum()) / s.n,
             "contacts_per_grain": len(contacts.i) / s.n,
             "skin_over_d": s.params.skin / s.params.diameter,
+            "max_skin_over_d": s.params.max_skin / s.params.diameter,
+            "skin_horizon_steps": s.params.skin_horizon,
         }
         if args.kernels_only:
             print(json.dumps(kernel_parts(sim)))
