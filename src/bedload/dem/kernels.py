@@ -63,69 +63,71 @@ def dem_kernels(real) -> SimpleNamespace:
         return wp.clamp(speed * horizon, least, most)
 
     @wp.func
-    def sort_row(nb_tmp: wp.array2d(dtype=wp.int32), i: int, count: int):
-        """Sort the first ``count`` entries of row ``i`` of ``nb_tmp`` ascending (insertion sort: rows are short)."""
-        for k in range(1, count):
-            j = nb_tmp[i, k]
+    def sort_row(nb_tmp: wp.array(dtype=wp.int32), row: int, count: int):
+        """Sort the ``count`` entries of ``nb_tmp`` from ``row`` on ascending (insertion sort: rows are short)."""
+        for k in range(row + 1, row + count):
+            j = nb_tmp[k]
             m = int(k)
-            while m > 0:
-                if nb_tmp[i, m - 1] < j:
+            while m > row:
+                if nb_tmp[m - 1] < j:
                     break
-                nb_tmp[i, m] = nb_tmp[i, m - 1]
+                nb_tmp[m] = nb_tmp[m - 1]
                 m = m - 1
-            nb_tmp[i, m] = j
+            nb_tmp[m] = j
 
     @wp.func
-    def old_slot_up(nb: wp.array2d(dtype=wp.int32), i: int, old_count: int, m: int, j: int) -> int:
-        """First slot >= ``m`` of the old row ``i`` whose index is >= ``j``."""
+    def old_slot_up(nb: wp.array(dtype=wp.int32), row: int, old_count: int, m: int, j: int) -> int:
+        """First slot >= ``m`` of the old row starting at ``row`` whose index is >= ``j``."""
         s = int(m)
         while s < old_count:
-            if nb[i, s] >= j:
+            if nb[row + s] >= j:
                 break
             s = s + 1
         return s
 
     @wp.func
     def carry_springs(
-        nb: wp.array2d(dtype=wp.int32),
-        nb_tmp: wp.array2d(dtype=wp.int32),
-        spring: wp.array2d(dtype=vec3),
-        i: int,
+        nb: wp.array(dtype=wp.int32),
+        nb_tmp: wp.array(dtype=wp.int32),
+        spring: wp.array(dtype=vec3),
+        row: int,
+        tmp: int,
         old_count: int,
         new_count: int,
     ):
-        """Move the springs of row ``i`` from the old slots (``nb``) to the new ones (``nb_tmp``), in place.
+        """Move the springs of a row (from ``row`` in ``nb`` and ``spring``, from ``tmp`` in ``nb_tmp``) from the old
+        slots (``nb``) to the new ones (``nb_tmp``), in place.
 
         Both rows are sorted, so matched slots map monotonically; copying the matches that move down in
         ascending order, then those that move up in descending order, never overwrites a spring that is still
         to be read. New pairs start with a zero spring."""
         m = int(0)
         for k in range(new_count):
-            j = nb_tmp[i, k]
-            m = old_slot_up(nb, i, old_count, m, j)
+            j = nb_tmp[tmp + k]
+            m = old_slot_up(nb, row, old_count, m, j)
             if m < old_count:
-                if nb[i, m] == j and m > k:
-                    spring[i, k] = spring[i, m]
+                if nb[row + m] == j and m > k:
+                    spring[row + k] = spring[row + m]
         m = old_count - 1
         for kk in range(new_count):
             k = new_count - 1 - kk
-            j = nb_tmp[i, k]
+            j = nb_tmp[tmp + k]
             while m >= 0:
-                if nb[i, m] <= j:
+                if nb[row + m] <= j:
                     break
                 m = m - 1
             if m >= 0:
-                if nb[i, m] == j and m < k:
-                    spring[i, k] = spring[i, m]
+                if nb[row + m] == j and m < k:
+                    spring[row + k] = spring[row + m]
         m = int(0)
         for k in range(new_count):
-            j = nb_tmp[i, k]
-            m = old_slot_up(nb, i, old_count, m, j)
+            j = nb_tmp[tmp + k]
+            m = old_slot_up(nb, row, old_count, m, j)
             matched = False
             if m < old_count:
-                matched = nb[i, m] == j
+                matched = nb[row + m] == j
             if not matched:
-                spring[i, k] = vec3(real(0.0))
+                spring[row + k] = vec3(real(0.0))
 
     @wp.kernel
     def clear_cells(heads: wp.array(dtype=wp.int32)):
@@ -183,13 +185,14 @@ def dem_kernels(real) -> SimpleNamespace:
         ly: real,
         allowance: wp.array(dtype=real),
         lists_decreasing: int,
+        cap: int,
         nb_count: wp.array(dtype=wp.int32),
-        nb: wp.array2d(dtype=wp.int32),
-        nb_tmp: wp.array2d(dtype=wp.int32),
-        spring: wp.array2d(dtype=vec3),
+        nb: wp.array(dtype=wp.int32),
+        nb_tmp: wp.array(dtype=wp.int32),
+        spring: wp.array(dtype=vec3),
         k_n: real,
         zeta: real,
-        damping: wp.array2d(dtype=real),
+        damping: wp.array(dtype=real),
         reference: wp.array(dtype=vec3),
         overflow: wp.array(dtype=wp.int32),
     ):
@@ -209,7 +212,8 @@ def dem_kernels(real) -> SimpleNamespace:
         # the mobile partners of row i have j > i: in lists of decreasing index the walk stops at the first
         # j <= i (half the candidates never visited); lists in any order (CUDA) are walked to the end
         stop = wp.where(lists_decreasing != 0, i, -1)
-        cap = nb.shape[1]
+        row = i * cap  # rows are ``cap`` slots of the flat arrays; nb_tmp's have one more, the scratch slot
+        tmp = i * (cap + 1)
         count = int(0)
         for ox in range(wp.min(3, dims[0])):
             cx = wrap_index(c[0] - 1 + ox, dims[0])
@@ -227,7 +231,7 @@ def dem_kernels(real) -> SimpleNamespace:
                             b = minimum_image(x[j] - xi, lx, ly)
                             reach = ri + radius[j] + allowance[j]
                             near = wp.where(wp.dot(b, b) < reach * reach, wp.where(j > i, 1, 0), 0)
-                            nb_tmp[i, wp.min(count, cap)] = j
+                            nb_tmp[tmp + wp.min(count, cap)] = j
                             count = count + near
                             j = next_in_cell[j]
                         j = heads[n_cells + cell]
@@ -235,34 +239,36 @@ def dem_kernels(real) -> SimpleNamespace:
                             b = minimum_image(x[j] - xi, lx, ly)
                             reach = ri + radius[j] + allowance[j]
                             near = wp.where(wp.dot(b, b) < reach * reach, 1, 0)
-                            nb_tmp[i, wp.min(count, cap)] = j
+                            nb_tmp[tmp + wp.min(count, cap)] = j
                             count = count + near
                             j = next_in_cell[j]
         if count > cap:
             overflow[0] = 1
             count = cap
-        sort_row(nb_tmp, i, count)
-        carry_springs(nb, nb_tmp, spring, i, nb_count[i], count)
+        sort_row(nb_tmp, tmp, count)
+        carry_springs(nb, nb_tmp, spring, row, tmp, nb_count[i], count)
         inv_mi = inv_mass[i]
         for k in range(count):
-            j = nb_tmp[i, k]
-            nb[i, k] = j
-            damping[i, k] = pair_damping(inv_mi, inv_mass[j], k_n, zeta)
+            j = nb_tmp[tmp + k]
+            nb[row + k] = j
+            damping[row + k] = pair_damping(inv_mi, inv_mass[j], k_n, zeta)
         nb_count[i] = count
 
     @wp.kernel
     def fill_damping(
         inv_mass: wp.array(dtype=real),
         nb_count: wp.array(dtype=wp.int32),
-        nb: wp.array2d(dtype=wp.int32),
+        nb: wp.array(dtype=wp.int32),
+        cap: int,
         k_n: real,
         zeta: real,
-        damping: wp.array2d(dtype=real),
+        damping: wp.array(dtype=real),
     ):
         """The dashpot (kg/s) of every pair of row i, as ``build_neighbors`` stores it (after a restore)."""
         i = wp.tid()
-        for k in range(nb_count[i]):
-            damping[i, k] = pair_damping(inv_mass[i], inv_mass[nb[i, k]], k_n, zeta)
+        row = i * cap
+        for k in range(row, row + nb_count[i]):
+            damping[k] = pair_damping(inv_mass[i], inv_mass[nb[k]], k_n, zeta)
 
     @wp.kernel
     def contact_forces(
@@ -271,9 +277,10 @@ def dem_kernels(real) -> SimpleNamespace:
         w: wp.array(dtype=vec3),
         radius: wp.array(dtype=real),
         nb_count: wp.array(dtype=wp.int32),
-        nb: wp.array2d(dtype=wp.int32),
-        spring: wp.array2d(dtype=vec3),
-        damping: wp.array2d(dtype=real),
+        nb: wp.array(dtype=wp.int32),
+        spring: wp.array(dtype=vec3),
+        damping: wp.array(dtype=real),
+        cap: int,
         lx: real,
         ly: real,
         k_n: real,
@@ -285,7 +292,8 @@ def dem_kernels(real) -> SimpleNamespace:
     ):
         """Compute the contacts of the row of grain i, updating their springs, and add their forces and
         torques to both grains (``force`` and ``torque`` are zero on entry: ``integrate`` clears them).
-        Rows of fixed grains are empty."""
+        Rows of fixed grains are empty. Rows are ``cap`` slots of flat arrays: with 1D arrays only, Warp's CPU
+        code takes the thread index without a division and the strides as constants (8 % faster)."""
         i = wp.tid()
         count = nb_count[i]
         if count == 0:
@@ -296,23 +304,24 @@ def dem_kernels(real) -> SimpleNamespace:
         wi = w[i]
         f = vec3(real(0.0))
         t = vec3(real(0.0))
-        for k in range(count):
-            j = nb[i, k]
+        row = i * cap
+        for k in range(row, row + count):
+            j = nb[k]
             b = minimum_image(x[j] - xi, lx, ly)
             rj = radius[j]
             reach = ri + rj
             d2 = wp.dot(b, b)
             if d2 < reach * reach:
                 fc, tc, tc_j, s = contact_response(
-                    b, d2, ri, rj, vi, v[j], wi, w[j], spring[i, k], k_n, damping[i, k], k_t, mu, dt
+                    b, d2, ri, rj, vi, v[j], wi, w[j], spring[k], k_n, damping[k], k_t, mu, dt
                 )
-                spring[i, k] = s
+                spring[k] = s
                 f = f + fc
                 t = t + tc
                 wp.atomic_sub(force, j, fc)
                 wp.atomic_add(torque, j, tc_j)
             else:
-                spring[i, k] = vec3(real(0.0))
+                spring[k] = vec3(real(0.0))
         wp.atomic_add(force, i, f)
         wp.atomic_add(torque, i, t)
 
@@ -383,7 +392,8 @@ def dem_kernels(real) -> SimpleNamespace:
         x: wp.array(dtype=vec3),
         radius: wp.array(dtype=real),
         nb_count: wp.array(dtype=wp.int32),
-        nb: wp.array2d(dtype=wp.int32),
+        nb: wp.array(dtype=wp.int32),
+        cap: int,
         lx: real,
         ly: real,
         touching: wp.array(dtype=wp.int32),
@@ -393,8 +403,9 @@ def dem_kernels(real) -> SimpleNamespace:
         xi = x[i]
         ri = radius[i]
         count = int(0)
-        for k in range(nb_count[i]):
-            j = nb[i, k]
+        row = i * cap
+        for k in range(row, row + nb_count[i]):
+            j = nb[k]
             b = minimum_image(x[j] - xi, lx, ly)
             reach = ri + radius[j]
             if wp.dot(b, b) < reach * reach:
@@ -409,8 +420,9 @@ def dem_kernels(real) -> SimpleNamespace:
         radius: wp.array(dtype=real),
         inv_mass: wp.array(dtype=real),
         nb_count: wp.array(dtype=wp.int32),
-        nb: wp.array2d(dtype=wp.int32),
-        spring: wp.array2d(dtype=vec3),
+        nb: wp.array(dtype=wp.int32),
+        spring: wp.array(dtype=vec3),
+        cap: int,
         lx: real,
         ly: real,
         k_n: real,
@@ -430,15 +442,16 @@ def dem_kernels(real) -> SimpleNamespace:
         m = offset[i]
         xi = x[i]
         ri = radius[i]
-        for k in range(nb_count[i]):
-            j = nb[i, k]
+        row = i * cap
+        for k in range(row, row + nb_count[i]):
+            j = nb[k]
             b = minimum_image(x[j] - xi, lx, ly)
             reach = ri + radius[j]
             d2 = wp.dot(b, b)
             if d2 < reach * reach:
                 c_n = pair_damping(inv_mass[i], inv_mass[j], k_n, zeta)
                 fc, tc, tc_j, s = contact_response(
-                    b, d2, ri, radius[j], v[i], v[j], w[i], w[j], spring[i, k], k_n, c_n, k_t, mu, dt
+                    b, d2, ri, radius[j], v[i], v[j], w[i], w[j], spring[k], k_n, c_n, k_t, mu, dt
                 )
                 out_j[m] = j
                 out_force[m] = fc

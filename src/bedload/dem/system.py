@@ -128,6 +128,10 @@ class ParticleSystem:
         self._neighbors_tmp = wp.zeros((n, maxnb + 1), dtype=wp.int32, device=dev)  # + the scratch slot
         self.springs = zeros_vec((n, maxnb))
         self._damping = wp.zeros((n, maxnb), dtype=getattr(wp, params.dtype), device=dev)  # c_n per pair
+        # the kernels see the rows as flat arrays (views of the same memory), row i from slot i * max_neighbors
+        self._rows = SimpleNamespace(nb=self.neighbors.reshape((-1,)), tmp=self._neighbors_tmp.reshape((-1,)),
+                                     spring=self.springs.reshape((-1,)), damping=self._damping.reshape((-1,)),
+                                     cap=maxnb)
         self._next_in_cell = wp.zeros(n, dtype=wp.int32, device=dev)
         self.rebuild_flag = wp.ones(1, dtype=wp.int32, device=dev)
         self.status = wp.zeros(2, dtype=wp.int32, device=dev)  # [non-finite state, neighbour overflow]
@@ -213,8 +217,8 @@ class ParticleSystem:
         p = self.params
         r = getattr(wp, p.dtype)
         wp.launch(self._k.fill_damping, dim=self.n, device=self.device,
-                  inputs=[self.inv_mass, self.neighbor_count, self.neighbors, r(p.stiffness_n), r(p.damping_factor),
-                          self._damping])
+                  inputs=[self.inv_mass, self.neighbor_count, self._rows.nb, self._rows.cap, r(p.stiffness_n),
+                          r(p.damping_factor), self._rows.damping])
 
     # ------------------------------------------------------------------ hooks
     def add_force_hook(self, fn: Callable[[ParticleSystem], None]) -> Callable[[ParticleSystem], None]:
@@ -319,7 +323,7 @@ class ParticleSystem:
         self._graphs.clear()
 
     def _bind_launches(self) -> None:
-        p, k, g = self.params, self._k, self._grid
+        p, k, g, rows = self.params, self._k, self._grid, self._rows
         r = getattr(wp, p.dtype)
         vec3 = k.vec3
         inv_w, z0, dims = vec3(*g.inv_w), r(g.z0), wp.vec3i(*g.dims)
@@ -345,8 +349,8 @@ class ParticleSystem:
                 [
                     self.positions, self.radii, self.inv_mass, self.fixed, self.rebuild_flag, inv_w, z0, dims,
                     self._heads, self._next_in_cell, lx, ly, self.drift_allowance, int(self.device.is_cpu),
-                    self.neighbor_count, self.neighbors,
-                    self._neighbors_tmp, self.springs, r(p.stiffness_n), r(p.damping_factor), self._damping,
+                    rows.cap, self.neighbor_count, rows.nb, rows.tmp, rows.spring, r(p.stiffness_n),
+                    r(p.damping_factor), rows.damping,
                     self.reference, self.status[1:],
                 ],
             ),
@@ -357,7 +361,7 @@ class ParticleSystem:
             n,
             [
                 self.positions, self.velocities, self.angular_velocities, self.radii, self.neighbor_count,
-                self.neighbors, self.springs, self._damping, lx, ly, r(p.stiffness_n), r(p.stiffness_t),
+                rows.nb, rows.spring, rows.damping, rows.cap, lx, ly, r(p.stiffness_n), r(p.stiffness_t),
                 r(p.friction), dt, self.force, self.torque,
             ],
         )
@@ -400,7 +404,8 @@ class ParticleSystem:
         out = self._report
         lx, ly = self._law_inputs[:2]
         wp.launch(self._k.count_touching, dim=n, device=dev,
-                  inputs=[self.positions, self.radii, self.neighbor_count, self.neighbors, lx, ly, out.touching])
+                  inputs=[self.positions, self.radii, self.neighbor_count, self._rows.nb, self._rows.cap, lx, ly,
+                          out.touching])
         counts = out.touching.numpy()
         starts = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int32)
         m = int(counts.sum())
@@ -410,7 +415,7 @@ class ParticleSystem:
             dim=n,
             inputs=[
                 self.positions, self.velocities, self.angular_velocities, self.radii, self.inv_mass,
-                self.neighbor_count, self.neighbors, self.springs, *self._law_inputs, out.offset,
+                self.neighbor_count, self._rows.nb, self._rows.spring, self._rows.cap, *self._law_inputs, out.offset,
                 out.j, out.force, out.branch, out.overlap,
             ],
             device=dev,
