@@ -53,9 +53,12 @@ def row_pairs(system) -> set[tuple[int, int]]:
 
 def test_rows_hold_every_touching_pair(agitated_state):
     system = ParticleSystem.from_state(bed_params(**ADAPTIVE), agitated_state)
-    for _ in range(800):
+    for step in range(800):
         system.run(1)
         assert row_pairs(system) == touching_pairs_brute_force(system)
+        if step % 50 == 0:  # the rows' cheap maximum overlap is the contact report's
+            overlaps = system.contacts().overlap
+            assert system.max_overlap() == pytest.approx(overlaps.max() / D if overlaps.size else 0.0, rel=1e-12)
     allowance = system.drift_allowance.numpy()
     assert allowance.max() > 2.0 * allowance.min()  # the skins did differ between grains
 

@@ -179,14 +179,12 @@ class HealthCheck(Operation):
         elif not math.isfinite(theta) or (theta > limit and sim.time >= sim.case.numerics.burst_check_start):
             problem = (f"Shields number {theta:.4g} left the physical range (limit {limit:.4g} = "
                        f"numerics.max_shields_factor x the clear-water value): a numerical burst")
-        else:
-            c = sim.system.contacts()
-            if c.i.size:
-                overlap = c.overlap / sim.case.d
-                worst = int(np.argmax(overlap))
-                if overlap[worst] > self.max_overlap:
-                    problem = (f"overlap {overlap[worst]:.3f} d between particles {int(c.i[worst])} and "
-                               f"{int(c.j[worst])} exceeds {self.max_overlap} d")
+        elif sim.system.max_overlap() > self.max_overlap:
+            c = sim.system.contacts()  # which pair: only when there is one to name
+            overlap = c.overlap / sim.case.d
+            worst = int(np.argmax(overlap))
+            problem = (f"overlap {overlap[worst]:.3f} d between particles {int(c.i[worst])} and "
+                       f"{int(c.j[worst])} exceeds {self.max_overlap} d")
         if problem:
             step = sim.system.step
             path = sim.save_checkpoint(failed=True)

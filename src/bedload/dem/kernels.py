@@ -413,6 +413,29 @@ def dem_kernels(real) -> SimpleNamespace:
         touching[i] = count
 
     @wp.kernel
+    def row_max_overlap(
+        x: wp.array(dtype=vec3),
+        radius: wp.array(dtype=real),
+        nb_count: wp.array(dtype=wp.int32),
+        nb: wp.array(dtype=wp.int32),
+        cap: int,
+        lx: real,
+        ly: real,
+        overlap: wp.array(dtype=real),
+    ):
+        """The largest overlap (m) of a touching pair in the row of grain i (0 when none touches)."""
+        i = wp.tid()
+        xi = x[i]
+        ri = radius[i]
+        worst = real(0.0)
+        row = i * cap
+        for k in range(row, row + nb_count[i]):
+            j = nb[k]
+            b = minimum_image(x[j] - xi, lx, ly)
+            worst = wp.max(worst, ri + radius[j] - wp.length(b))
+        overlap[i] = worst
+
+    @wp.kernel
     def contact_report(
         x: wp.array(dtype=vec3),
         v: wp.array(dtype=vec3),
@@ -477,6 +500,7 @@ def dem_kernels(real) -> SimpleNamespace:
         contact_forces=contact_forces,
         integrate=integrate,
         count_touching=count_touching,
+        row_max_overlap=row_max_overlap,
         contact_report=contact_report,
     )
 

@@ -140,6 +140,7 @@ class ParticleSystem:
         self._hooks: list[Callable[[ParticleSystem], None]] = []
         self._graphs: dict[tuple, object] = {}
         self._report = None  # buffers of contacts()
+        self._row_overlap = None  # buffer of max_overlap()
         self._grid: _Grid | None = None
         self._heads = None
         self._regrid(positions[:, 2].min(), positions[:, 2].max())
@@ -436,9 +437,15 @@ class ParticleSystem:
         )
 
     def max_overlap(self) -> float:
-        """Largest overlap of a touching pair relative to the diameter (0 when nothing touches)."""
-        overlap = self.contacts().overlap
-        return float(overlap.max() / self.params.diameter) if len(overlap) else 0.0
+        """Largest overlap of a touching pair relative to the diameter (0 when nothing touches); one kernel over
+        the rows, much cheaper than :meth:`contacts` (a run checks it every fluid period)."""
+        if self._row_overlap is None:
+            self._row_overlap = wp.zeros(self.n, dtype=getattr(wp, self.params.dtype), device=self.device)
+        lx, ly = self._law_inputs[:2]
+        wp.launch(self._k.row_max_overlap, dim=self.n, device=self.device,
+                  inputs=[self.positions, self.radii, self.neighbor_count, self._rows.nb, self._rows.cap, lx, ly,
+                          self._row_overlap])
+        return float(self._row_overlap.numpy().max()) / self.params.diameter
 
     def kinetic_energy(self) -> float:
         """Translational plus rotational kinetic energy of the mobile grains (J)."""
