@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# One short GPU check of the DEM (about 5 minutes on an H100): the CUDA tests, then the CUDA benchmark at
-# N = 1e5 and 1e6. Run from the repository root. Figures are printed and, when $OUT is set, written to
-# $OUT/dem_bench_cuda.json and $OUT/gpu_check.log.
+# One short GPU check of the DEM (about 7 minutes on an H100): the CUDA tests, the CUDA benchmark at
+# N = 1e5 and 1e6, then the coupled el_h9 run on the GPU (wall s per simulated s, issue 11). Run from the
+# repository root. Figures are printed and, when $OUT is set, written to $OUT/dem_bench_cuda.json,
+# $OUT/coupled_cuda.json and $OUT/gpu_check.log.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 OUT_DIR="${OUT:-.}"
@@ -30,5 +31,9 @@ records = run_benchmark([100_000, 1_000_000], device="cuda", json_path=Path(sys.
 print(format_table(records))
 PYEOF
 bench=$?
-echo "tests exit $tests, benchmark exit $bench"
-exit $(( tests != 0 || bench != 0 ))
+
+echo "== coupled el_h9 on CUDA"
+timeout 240 $PY -m bedload bench --coupled --device cuda --spinup 0.5 --duration 1 --json "$OUT_DIR/coupled_cuda.json"
+coupled=$?
+echo "tests exit $tests, benchmark exit $bench, coupled exit $coupled"
+exit $(( tests != 0 || bench != 0 || coupled != 0 ))

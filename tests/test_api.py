@@ -337,3 +337,20 @@ def test_the_bar_shows_in_a_terminal_only(monkeypatch):
     monkeypatch.setitem(sys.modules, "ipykernel", types.ModuleType("ipykernel"))
     monkeypatch.setitem(sys.modules, "IPython", types.SimpleNamespace(get_ipython=ZMQInteractiveShell))
     assert not api._interactive_terminal()                      # a Jupyter notebook
+
+
+def test_bench_on_cuda_without_a_gpu_is_one_line_and_exit_2(monkeypatch, capsys):
+    """Asking the benchmark for CUDA where Warp sees none is a user error, not a traceback (the check does not
+    depend on this machine: Warp's answer is replaced by 'no CUDA')."""
+    import typer
+
+    from bedload import cli, warp_runtime
+
+    monkeypatch.setattr(warp_runtime, "cuda_available", lambda: False)
+    for coupled in (False, True):
+        with pytest.raises(typer.Exit) as stopped:
+            cli.bench(n=[1000], device="cuda", steps=None, json_file=None, coupled=coupled, case_file=None,
+                      spinup=1.0, duration=2.0)
+        assert stopped.value.exit_code == 2
+        message = capsys.readouterr().err.strip()
+        assert message.startswith("error: --device cuda") and "\n" not in message

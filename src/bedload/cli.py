@@ -125,6 +125,11 @@ def bench(
     coupled run (see docs/commands/bench.md)."""
     if device not in ("cpu", "cuda"):
         raise InputError(f"--device: must be cpu or cuda (got {device!r})")
+    if device == "cuda":
+        from bedload.warp_runtime import cuda_available
+
+        if not cuda_available():
+            raise InputError("--device cuda: Warp sees no CUDA device on this machine (use --device cpu)")
     if coupled:
         from bedload.dem.bench import DEFAULT_COUPLED_CASE, format_coupled, run_coupled_benchmark
 
