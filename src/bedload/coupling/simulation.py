@@ -39,6 +39,10 @@ wp = init_warp()
 
 PHASES = ("spinup", "averaging", "done")
 
+GRAIN_COPIES = ("positions", "velocities", "radii")
+"""The host copies of the grains that :meth:`CoupledSimulation.fluid_update` keeps in ``sim.last``, in the
+order :meth:`CoupledSimulation._particle_arrays` returns them."""
+
 PHI_CAP = 0.9
 """Largest phi handed to the fluid and to the hindrance of the drag: the fixed rough-bottom spheres may
 overlap one another, so their slices can exceed any packing; the cap keeps (1 - phi)^-n finite there."""
@@ -329,7 +333,8 @@ class CoupledSimulation:
         for key, values in self.series.items():
             out[f"series/{key}"] = np.asarray(values, dtype=float)
         for key, value in self.last.items():  # what the operations read of the last fluid update
-            out[f"last/{key}"] = np.asarray(value)
+            if key not in GRAIN_COPIES:           # (the grains themselves are in the DEM state)
+                out[f"last/{key}"] = np.asarray(value)
         for op in self.operations:
             averager = getattr(op, "averager", None)
             if averager is not None:
@@ -369,6 +374,8 @@ class CoupledSimulation:
         sim.wall_time = float(state["clock/wall_time"])
         sim.series = {k.removeprefix("series/"): list(v) for k, v in state.items() if k.startswith("series/")}
         sim.last = {k.removeprefix("last/"): np.array(v) for k, v in state.items() if k.startswith("last/")}
+        if sim.last:  # a checkpoint is written right after a fluid update: its grains are the DEM state's
+            sim.last.update(zip(GRAIN_COPIES, sim._particle_arrays()))
         sim._restored = state
         return sim
 

@@ -388,7 +388,7 @@ def dem_kernels(real) -> SimpleNamespace:
             status[0] = 1
 
     @wp.kernel
-    def count_touching(
+    def touching_rows(
         x: wp.array(dtype=vec3),
         radius: wp.array(dtype=real),
         nb_count: wp.array(dtype=wp.int32),
@@ -397,42 +397,25 @@ def dem_kernels(real) -> SimpleNamespace:
         lx: real,
         ly: real,
         touching: wp.array(dtype=wp.int32),
+        overlap: wp.array(dtype=real),
     ):
-        """The number of touching pairs in the row of grain i (for :func:`contact_report`'s offsets)."""
+        """The number of touching pairs in the row of grain i (for :func:`contact_report`'s offsets) and their
+        largest overlap (m; 0 when none touches)."""
         i = wp.tid()
         xi = x[i]
         ri = radius[i]
         count = int(0)
-        row = i * cap
-        for k in range(row, row + nb_count[i]):
-            j = nb[k]
-            b = minimum_image(x[j] - xi, lx, ly)
-            reach = ri + radius[j]
-            if wp.dot(b, b) < reach * reach:
-                count = count + 1
-        touching[i] = count
-
-    @wp.kernel
-    def row_max_overlap(
-        x: wp.array(dtype=vec3),
-        radius: wp.array(dtype=real),
-        nb_count: wp.array(dtype=wp.int32),
-        nb: wp.array(dtype=wp.int32),
-        cap: int,
-        lx: real,
-        ly: real,
-        overlap: wp.array(dtype=real),
-    ):
-        """The largest overlap (m) of a touching pair in the row of grain i (0 when none touches)."""
-        i = wp.tid()
-        xi = x[i]
-        ri = radius[i]
         worst = real(0.0)
         row = i * cap
         for k in range(row, row + nb_count[i]):
             j = nb[k]
             b = minimum_image(x[j] - xi, lx, ly)
-            worst = wp.max(worst, ri + radius[j] - wp.length(b))
+            reach = ri + radius[j]
+            d2 = wp.dot(b, b)
+            if d2 < reach * reach:
+                count = count + 1
+                worst = wp.max(worst, reach - wp.sqrt(d2))
+        touching[i] = count
         overlap[i] = worst
 
     @wp.kernel
@@ -499,8 +482,7 @@ def dem_kernels(real) -> SimpleNamespace:
         fill_damping=fill_damping,
         contact_forces=contact_forces,
         integrate=integrate,
-        count_touching=count_touching,
-        row_max_overlap=row_max_overlap,
+        touching_rows=touching_rows,
         contact_report=contact_report,
     )
 

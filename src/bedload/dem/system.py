@@ -140,7 +140,9 @@ class ParticleSystem:
         self._hooks: list[Callable[[ParticleSystem], None]] = []
         self._graphs: dict[tuple, object] = {}
         self._report = None  # buffers of contacts()
-        self._row_overlap = None  # buffer of max_overlap()
+        # per row: touching pairs and their largest overlap (m), from _touching_rows()
+        self._row_touching = wp.zeros(n, dtype=wp.int32, device=dev)
+        self._row_overlap = wp.zeros(n, dtype=getattr(wp, params.dtype), device=dev)
         self._grid: _Grid | None = None
         self._heads = None
         self._regrid(positions[:, 2].min(), positions[:, 2].max())
@@ -399,15 +401,12 @@ class ParticleSystem:
         if self._report is None:  # buffers kept between calls (a run samples its contacts every period)
             slots = n * self.params.max_neighbors
             self._report = SimpleNamespace(
-                touching=wp.zeros(n, dtype=wp.int32, device=dev), offset=wp.zeros(n, dtype=wp.int32, device=dev),
+                offset=wp.zeros(n, dtype=wp.int32, device=dev),
                 j=wp.zeros(slots, dtype=wp.int32, device=dev), force=wp.zeros(slots, dtype=vec3, device=dev),
                 branch=wp.zeros(slots, dtype=vec3, device=dev), overlap=wp.zeros(slots, dtype=real, device=dev))
         out = self._report
-        lx, ly = self._law_inputs[:2]
-        wp.launch(self._k.count_touching, dim=n, device=dev,
-                  inputs=[self.positions, self.radii, self.neighbor_count, self._rows.nb, self._rows.cap, lx, ly,
-                          out.touching])
-        counts = out.touching.numpy()
+        self._touching_rows()
+        counts = self._row_touching.numpy()
         starts = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int32)
         m = int(counts.sum())
         out.offset.assign(wp.array(starts, dtype=wp.int32, device=dev))
@@ -439,13 +438,15 @@ class ParticleSystem:
     def max_overlap(self) -> float:
         """Largest overlap of a touching pair relative to the diameter (0 when nothing touches); one kernel over
         the rows, much cheaper than :meth:`contacts` (a run checks it every fluid period)."""
-        if self._row_overlap is None:
-            self._row_overlap = wp.zeros(self.n, dtype=getattr(wp, self.params.dtype), device=self.device)
-        lx, ly = self._law_inputs[:2]
-        wp.launch(self._k.row_max_overlap, dim=self.n, device=self.device,
-                  inputs=[self.positions, self.radii, self.neighbor_count, self._rows.nb, self._rows.cap, lx, ly,
-                          self._row_overlap])
+        self._touching_rows()
         return float(self._row_overlap.numpy().max()) / self.params.diameter
+
+    def _touching_rows(self) -> None:
+        """Count the touching pairs of every row and their largest overlap (``_row_touching``, ``_row_overlap``)."""
+        lx, ly = self._law_inputs[:2]
+        wp.launch(self._k.touching_rows, dim=self.n, device=self.device,
+                  inputs=[self.positions, self.radii, self.neighbor_count, self._rows.nb, self._rows.cap, lx, ly,
+                          self._row_touching, self._row_overlap])
 
     def kinetic_energy(self) -> float:
         """Translational plus rotational kinetic energy of the mobile grains (J)."""
