@@ -4,38 +4,58 @@ also kept in ``DIR/report/figures/``).
 Sections, each built from what the campaign's finished runs allow (a missing piece gives a note, never a
 crash): the run table; depth profiles of a representative run (the one nearest the paper's r2d6s2:
 s - 1 = 1.5, d = 6 mm, theta = 0.455); the (St, r) plane; mu and phi against I_turb and I_dry with the
-classical (Jop 2006) law; the fitted bedload rheology (bedload.rheology.fit_points) with 95 % intervals next
+classical (Jop 2006) law; the fitted bedload rheology (bedload.rheology.fitting.fit_points) with 95 % intervals next
 to the paper's values; Qs* against theta (EL runs with error bars, the EE model with the fitted and the
 paper's rheology, MPM data and law, Wong & Parker); EE against EL profiles at up to three Shields numbers;
 the measured cost of the runs (handed in by the campaign side: ``build_report(..., cost=...)`` or
-``DIR/cost.json``, written by :func:`bedload.campaign.cost.write_campaign_cost`; this module does not
-import the campaign package). Each figure sits beside the paper's claim, in words and numbers
-(:data:`PAPER_CLAIMS`), and beside the numbers this campaign gives for the same claim.
+``DIR/cost.json``, written by :func:`bedload.campaign.cost.write_campaign_cost`; :func:`build_report` does
+not import the campaign package, :func:`report_command` does). Each figure sits beside the paper's claim,
+in words and numbers (:data:`PAPER_CLAIMS`), and beside the numbers this campaign gives for the same claim.
+
+This module is the assembly only: the sections, their HTML tables and the page. Each paper figure is drawn
+by its own module of :mod:`bedload.plots.paper`, named after the figure's label in the paper:
+
+=====================  ==========================================  ===============================
+section                figure (paper label)                        file under report/figures/
+=====================  ==========================================  ===============================
+representative run     :mod:`~bedload.plots.paper.methodo`         representative/*.png
+(St, r) plane          :mod:`~bedload.plots.paper.r_st` (rSt)      st_r.png
+μ, φ against I_turb    :mod:`~bedload.plots.paper.mu_i_turb`       mu_phi_Iturb.png
+μ, φ against I_dry     :mod:`~bedload.plots.paper.mu_i_all_lin`    mu_phi_Idry.png
+fitted rheology        :mod:`~bedload.plots.paper.fit_mu_i`        fit_mu_phi.png, fit_st_r.png
+Qs* against θ          :mod:`~bedload.plots.paper.comp_qs_theta`   qs_theta.png
+EE against EL          :mod:`~bedload.plots.paper.comp_solid_pro`  ee_el_profiles.png
+cost (not in paper)    :mod:`bedload.plots.cost_figure`            costs.png
+=====================  ==========================================  ===============================
+
+The runs and their symbols come from :mod:`bedload.plots.runs`.
 """
 
 from __future__ import annotations
 
 import base64
-import csv
 import html
 import json
 import math
-import tomllib
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-import bedload  # noqa: E402
-from bedload.io.atomic import save_figure, write_text  # noqa: E402
-from bedload.laws.rheology import JOP_CLASSICAL, PAPER_BEDLOAD  # noqa: E402
-from bedload.laws.transport import meyer_peter_muller, wong_parker  # noqa: E402
+from bedload.errors import InputError
+from bedload.version import __version__
+from bedload.io.atomic import write_text
+from bedload.laws.rheology import PAPER_BEDLOAD
+from bedload.laws.transport import meyer_peter_muller
+from bedload.plots.cost_figure import plot_costs
+from bedload.plots.paper.comp_qs_theta import plot_comp_qs_theta
+from bedload.plots.paper.comp_solid_pro import plot_comp_solid_pro
+from bedload.plots.paper.mu_i_all_lin import plot_mu_i_all_lin
+from bedload.plots.paper.mu_i_turb import plot_mu_i_turb
+from bedload.plots.paper.r_st import plot_r_st
+from bedload.plots.runs import RunData, load_runs, num as _num, same_group
 
 REPRESENTATIVE = {"s_minus_one": 1.5, "diameter_mm": 6.0, "shields": 0.455}   # the paper's r2d6s2
 PAPER_VALUES = {"mu_s": PAPER_BEDLOAD.mu_s, "mu_2": PAPER_BEDLOAD.mu_2, "I0": PAPER_BEDLOAD.i0,
@@ -64,6 +84,10 @@ EE_SWEEP_POINTS = 8
 MIN_RUNS_FOR_EE_FIT = 3
 
 
+_REPORT_DEBUG = False
+"""True: a figure or table that cannot be made also prints its traceback (it is a note on the page either way)."""
+
+
 @dataclass
 class Section:
     title: str
@@ -71,34 +95,6 @@ class Section:
     notes: list[str] = field(default_factory=list)
     html: str = ""
     claim: str = ""                   # the paper's claim for this section, in words and numbers
-
-
-@dataclass
-class RunData:
-    name: str
-    row: dict[str, Any]
-    path: Path
-    case: Any = None
-    analysis: Any = None
-
-    @property
-    def shields(self) -> float:
-        return _num(self.row.get("shields"))
-
-    @property
-    def s1(self) -> float:
-        return _num(self.row.get("s_minus_one"))
-
-    @property
-    def d_mm(self) -> float:
-        return _num(self.row.get("diameter_mm"))
-
-
-def _num(value) -> float:
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        return math.nan
 
 
 def _names(runs) -> str:
@@ -110,38 +106,7 @@ def _embed(path: Path) -> str:
     return "data:image/png;base64," + base64.b64encode(Path(path).read_bytes()).decode("ascii")
 
 
-# --- data ----------------------------------------------------------------------------------------------
-def load_runs(campaign_dir: Path) -> tuple[list[dict[str, str]], list[RunData], list[str]]:
-    """Summary rows, the finished runs (with case and rheology analysis when they can be made) and notes."""
-    from bedload.case import case_from_dict
-
-    notes = []
-    with open(campaign_dir / "summary.csv", newline="") as handle:
-        rows = list(csv.DictReader(handle))
-    finished = []
-    for row in rows:
-        path = campaign_dir / "runs" / row["name"]
-        if row.get("status") != "done" or not (path / "profiles.nc").is_file():
-            continue
-        run = RunData(row["name"], row, path)
-        try:
-            import xarray as xr
-
-            with xr.open_dataset(path / "profiles.nc", engine="h5netcdf") as ds:
-                run.case = case_from_dict(tomllib.loads(ds.attrs["case"]), source=str(path))
-        except Exception as error:
-            notes.append(f"{run.name}: profiles.nc unreadable ({type(error).__name__}: {error}); left out")
-            continue
-        try:
-            from bedload.rheology import analyze_run
-
-            run.analysis = analyze_run(path)
-        except Exception as error:
-            notes.append(f"{run.name}: no rheology analysis ({type(error).__name__}: {error})")
-        finished.append(run)
-    return rows, finished, notes
-
-
+# --- which runs, which rheology ----------------------------------------------------------------------------
 def representative_run(runs: list[RunData]) -> RunData | None:
     """The run nearest the paper's r2d6s2 (relative distance in s - 1, d and theta)."""
     candidates = [r for r in runs if r.analysis is not None] or runs
@@ -156,12 +121,6 @@ def representative_run(runs: list[RunData]) -> RunData | None:
     return min(candidates, key=distance)
 
 
-def same_group(runs: list[RunData], ref: RunData) -> list[RunData]:
-    """Runs with the same s - 1 and d as ``ref``, by Shields number."""
-    group = [r for r in runs if abs(r.s1 - ref.s1) < 1e-9 and abs(r.d_mm - ref.d_mm) < 1e-9]
-    return sorted(group, key=lambda r: r.shields)
-
-
 def ee_case(case, fit: dict | None):
     """The case with the fitted bedload rheology (None: the paper's) for the EE model."""
     if fit is None:
@@ -171,168 +130,6 @@ def ee_case(case, fit: dict | None):
                                        "dilatancy": float(fit["b"]), "phi_form": "bedload"})
 
 
-# --- figures ---------------------------------------------------------------------------------------------
-_MARKER_OF_D = {3.0: "o", 6.0: "+", 12.0: "x"}
-_CMAP_OF_S1 = {0.375: "Greens", 0.75: "Reds", 1.5: "Blues"}
-
-
-def run_style(run: RunData, theta_range: tuple[float, float]):
-    """The paper's symbols: marker by d, colour by s - 1, shade by the Shields number."""
-    marker = _MARKER_OF_D.get(round(run.d_mm, 6), "s")
-    cmap = matplotlib.colormaps[_CMAP_OF_S1.get(round(run.s1, 6), "Purples")]
-    lo, hi = theta_range
-    t = 0.5 if not (math.isfinite(run.shields) and hi > lo) else (run.shields - lo) / (hi - lo)
-    return marker, cmap(0.45 + 0.5 * t)
-
-
-def _theta_range(runs):
-    th = [r.shields for r in runs if math.isfinite(r.shields)]
-    return (min(th), max(th)) if th else (0.0, 1.0)
-
-
-def _scatter(ax, x, y, marker, colour, label):
-    kw = dict(s=7, marker=marker, color=colour, label=label, alpha=0.7)
-    if marker in ("+", "x"):
-        kw["linewidths"] = 0.8
-    ax.scatter(x, y, **kw)
-
-
-def plot_inertial(runs: list[RunData], path: Path, which: str) -> Path:
-    """mu and phi against I_dry or I_turb for every analysed run, with the classical law (Jop 2006)."""
-    key = "I_dry" if which == "dry" else "I_turb"
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.3), constrained_layout=True)
-    rng = _theta_range(runs)
-    for run in runs:
-        ds = run.analysis
-        x, mu, phi = ds[key].values, ds["mu"].values, ds["phi"].values
-        ok = np.isfinite(x) & (x > 0) & np.isfinite(mu)
-        marker, colour = run_style(run, rng)
-        label = f"{run.name} (θ={run.shields:.2f})"
-        _scatter(axes[0], x[ok], mu[ok], marker, colour, label)
-        _scatter(axes[1], x[ok], phi[ok], marker, colour, label)
-    grid = np.logspace(-5, 1.5, 300)
-    axes[0].plot(grid, JOP_CLASSICAL.mu(grid), "k--", label="classical: Jop 2006 (μs 0.38, μ2 0.64, I0 0.279)")
-    phi_lin = JOP_CLASSICAL.phi(grid)
-    axes[1].plot(grid[phi_lin > 0], phi_lin[phi_lin > 0], "k--", label="classical: 0.61 - 0.31 I")
-    sub = "dry" if which == "dry" else "turb"
-    for ax, ylabel in zip(axes, ["μ = τp / Pp", "φ"]):
-        ax.set_xscale("log")
-        ax.set(xlabel=f"$I_{{{sub}}}$", ylabel=ylabel, xlim=(1e-5, 30))
-        ax.grid(alpha=0.3)
-    axes[0].set_ylim(0, 1.5)
-    axes[1].set_ylim(0, 0.7)
-    axes[0].legend(fontsize=6, ncol=2)
-    ratios = sorted({round(r.s1, 6) for r in runs if math.isfinite(r.s1)})
-    handles = [matplotlib.lines.Line2D([], [], ls="", marker="s", color=matplotlib.colormaps[
-        _CMAP_OF_S1.get(s1, "Purples")](0.75), label=f"s - 1 = {s1:g}") for s1 in ratios]
-    if handles:
-        axes[1].legend(handles=handles, fontsize=7, title="colour: density ratio", title_fontsize=7)
-    save_figure(fig, path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def plot_st_r(runs: list[RunData], path: Path) -> Path:
-    fig, ax = plt.subplots(figsize=(5.8, 4.5), constrained_layout=True)
-    rng = _theta_range(runs)
-    for run in runs:
-        ds = run.analysis
-        ok = np.isfinite(ds["St"].values) & np.isfinite(ds["r"].values)
-        marker, colour = run_style(run, rng)
-        _scatter(ax, ds["St"].values[ok], ds["r"].values[ok], marker, colour, run.name)
-    ax.axhspan(1.0, 6.0, color="0.9", zorder=-1, label="free-fall / turbulent transition, r_c in [1, 6]")
-    ax.axvline(1.0, color="k", ls="--", lw=0.8, label="St = 1 (viscous)")
-    ax.set(xscale="log", yscale="log", xlabel="St", ylabel="r (C_D = 0.44 (1-φ)^-3.1)", title="(St, r) plane")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=6)
-    save_figure(fig, path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def plot_transport(runs: list[RunData], ee_curves: dict[str, Any], path: Path) -> Path:
-    from bedload.twophase import reference_data
-
-    fig, ax = plt.subplots(figsize=(6.5, 4.8), constrained_layout=True)
-    data = reference_data()
-    ax.plot(data["Shields stress"], data["dimensionless bedload flux per unit width"], "k+", label="MPM 1948 data")
-    theta = np.geomspace(0.02, 1.0, 300)
-    ax.plot(theta, meyer_peter_muller(theta), "r-", label="MPM 8 (θ - 0.047)^1.5")
-    ax.plot(theta, wong_parker(theta), "r--", lw=0.9, label="Wong & Parker 3.97 (θ - 0.0495)^1.5")
-    styles = {"fitted": ("tab:green", "-"), "paper": ("tab:purple", ":")}
-    for label, ds in ee_curves.items():
-        colour, ls = styles.get(label.split()[0], ("0.3", "-"))
-        ok = ds["qs_star"].values > 0
-        ax.plot(ds["shields"].values[ok], ds["qs_star"].values[ok], ls, color=colour, marker=".", label=f"EE, {label}")
-    rng = _theta_range(runs)
-    for run in runs:
-        marker, colour = run_style(run, rng)
-        q, qe = _num(run.row.get("qs_star")), _num(run.row.get("qs_star_stderr"))
-        th, te = run.shields, _num(run.row.get("shields_stderr"))
-        if not (q > 0 and th > 0):
-            continue
-        ax.errorbar([th], [q], xerr=[te] if math.isfinite(te) else None, yerr=[qe] if math.isfinite(qe) else None,
-                    fmt=marker, color=colour, ms=6, capsize=2, lw=0.8)
-    ax.plot([], [], "o", color="tab:blue", label="EL runs (±1 stderr)")
-    ax.set(xscale="log", yscale="log", xlim=(0.02, 1.0), ylim=(1e-4, 30), xlabel="Shields number θ",
-           ylabel="Einstein number Qs*")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
-    save_figure(fig, path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def plot_ee_el_profiles(pairs, path: Path) -> Path:
-    """phi, <v_x>^s and q_s = phi <v_x>^s against (z - z_b)/d for EL runs and the EE model at their theta."""
-    fig, axes = plt.subplots(len(pairs), 3, figsize=(11, 3.4 * len(pairs)), squeeze=False, constrained_layout=True)
-    for row, (run, sol, label) in enumerate(pairs):
-        case = run.case
-        d = case.d
-        ds = run.analysis
-        z_el = (ds["z"].values - case.bed_top) / d
-        z_ee = (np.asarray(sol.z) - case.channel.mobile_layers * d) / d
-        el = {"phi": ds["phi"].values, "v": np.where(ds["phi"].values > 1e-3, ds["vx_p"].values, np.nan)}
-        ee_phi = np.asarray(sol.phi)
-        ee = {"phi": ee_phi, "v": np.where(ee_phi > 1e-3, np.asarray(sol.vx_p), np.nan)}   # no grains: no velocity
-        panels = [("φ", el["phi"], ee["phi"]), ("<v_x>^s (m/s)", el["v"], ee["v"]),
-                  ("q_s = φ <v_x>^s (m/s)", el["phi"] * el["v"], ee["phi"] * ee["v"])]
-        for ax, (xlabel, x_el, x_ee) in zip(axes[row], panels):
-            ax.plot(x_el, z_el, "k-", label=f"EL {run.name}")
-            ax.plot(x_ee, z_ee, "C3--", label=f"EE ({label})")
-            ax.set(xlabel=xlabel, ylabel="(z - z_b) / d")
-            ax.grid(alpha=0.3)
-        axes[row][0].set_title(f"θ = {run.shields:.3f} (EE {sol.shields:.3f})", fontsize=9, loc="left")
-        axes[row][0].legend(fontsize=7)
-        top = max(np.nanmax(z_el[el["phi"] > 1e-3]) if np.any(el["phi"] > 1e-3) else 5.0, 2.0) + 2.0
-        for ax in axes[row]:
-            ax.set_ylim(-case.channel.mobile_layers - 0.5, top)
-    save_figure(fig, path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def plot_costs(runs: list[RunData], path: Path) -> Path | None:
-    xs, ys, names = [], [], []
-    for r in runs:
-        n, ps, w = _num(r.row.get("particles")), _num(r.row.get("particle_steps")), _num(r.row.get("sim_wall_time_s"))
-        if n > 0 and ps > 0 and w > 0:
-            xs.append(n)
-            ys.append(ps / w)
-            names.append(r.name)
-    if not xs:
-        return None
-    fig, ax = plt.subplots(figsize=(5.5, 4), constrained_layout=True)
-    ax.plot(xs, ys, "o")
-    for x, y, n in zip(xs, ys, names):
-        ax.annotate(n, (x, y), fontsize=6)
-    ax.set(xlabel="particles N", ylabel="particle-steps per wall second (time loop)", xscale="log")
-    ax.grid(alpha=0.3)
-    save_figure(fig, path, dpi=110)
-    plt.close(fig)
-    return path
-
-
 # --- sections ------------------------------------------------------------------------------------------
 def _guard(section: Section, what: str, func: Callable[[], None]) -> None:
     try:
@@ -340,7 +137,7 @@ def _guard(section: Section, what: str, func: Callable[[], None]) -> None:
     except Exception as error:  # a figure that cannot be made is a note, not a crash
         detail = " ".join(str(error).split())
         section.notes.append(f"{what}: not available ({type(error).__name__}: {detail})")
-        if bedload.__dict__.get("_REPORT_DEBUG"):
+        if _REPORT_DEBUG:
             traceback.print_exc()
 
 
@@ -392,10 +189,10 @@ def fit_table(fit: dict) -> str:
 
 
 def collapse_metrics(analysed: list[RunData], range_=COLLAPSE_RANGE) -> dict:
-    """The collapse metric (:func:`bedload.rheology.fit.collapse_metric`) of μ and φ against I_dry and against
+    """The collapse metric (:func:`bedload.rheology.fitting.collapse_metric`) of μ and φ against I_dry and against
     I_turb over the runs, each on the points whose own inertial number lies in ``range_``; with the density
     ratios covered. Lower is a better collapse."""
-    from bedload.rheology.fit import collapse_metric, points_from_analyses
+    from bedload.rheology.fitting import collapse_metric, points_from_analyses
 
     points = points_from_analyses([r.analysis for r in analysed], names=[r.name for r in analysed])
     out: dict[str, Any] = {"range": list(range_), "s_minus_one": sorted({round(r.s1, 6) for r in analysed}),
@@ -469,8 +266,6 @@ def build_report(campaign_dir, echo: Callable[[str], None] | None = None, n_boot
 
     ``cost``: the campaign's cost model and estimate as :func:`bedload.campaign.cost.write_campaign_cost`
     gives it (default: read ``DIR/cost.json`` when present; without either the cost section is a note)."""
-    from bedload.errors import InputError
-
     campaign_dir = Path(campaign_dir)
     if not (campaign_dir / "summary.csv").is_file():
         raise InputError(f"report: {campaign_dir} has no summary.csv (not written by `bedload campaign`)")
@@ -503,9 +298,9 @@ def build_report(campaign_dir, echo: Callable[[str], None] | None = None, n_boot
         sec.notes.append("no finished run with a rheology analysis: no profiles to show")
     else:
         def profiles():
-            from bedload.plots.rheology import plot_analysis
+            from bedload.plots.paper.methodo import plot_methodo
 
-            paths = plot_analysis(rep.analysis, figdir / "representative")
+            paths = plot_methodo(rep.analysis, figdir / "representative")
             caption = (f"Run {rep.name} (s - 1 = {rep.s1:g}, d = {rep.d_mm:g} mm, θ = {rep.shields:.3f}), the run "
                        "nearest the paper's r2d6s2: φ, μ, inertial numbers and the mixture momentum balance "
                        "(paper figure 2).")
@@ -547,14 +342,14 @@ def build_report(campaign_dir, echo: Callable[[str], None] | None = None, n_boot
             write_text(out / "collapse.json", json.dumps(collapse, indent=2, default=lambda v: None) + "\n")
         _guard(sec, "collapse metrics", do_collapse)
         _guard(sec, "St-r plane", lambda: sec.figures.append(
-            (plot_st_r(analysed, figdir / "st_r.png"), f"Every rheology point (slices with φ ≥ 0.05) in the (St, r) "
+            (plot_r_st(analysed, figdir / "st_r.png"), f"Every rheology point (slices with φ ≥ 0.05) in the (St, r) "
              f"plane (paper figure 3a). Runs: {_names(analysed)}.")))
         _guard(sec, "mu, phi against I_turb", lambda: sec.figures.append(
-            (plot_inertial(analysed, figdir / "mu_phi_Iturb.png", "turb"), "μ and φ against the turbulent inertial "
+            (plot_mu_i_turb(analysed, figdir / "mu_phi_Iturb.png"), "μ and φ against the turbulent inertial "
              "number with the classical law (paper figure figMuIturb); colour: density ratio s - 1 (green 0.375, "
              f"red 0.75, blue 1.5), shade: θ, marker: d. Runs: {_names(analysed)}.")))
         _guard(sec, "mu, phi against I_dry", lambda: sec.figures.append(
-            (plot_inertial(analysed, figdir / "mu_phi_Idry.png", "dry"), "μ and φ against the dry inertial number "
+            (plot_mu_i_all_lin(analysed, figdir / "mu_phi_Idry.png"), "μ and φ against the dry inertial number "
              "with the classical law (paper figure muIAllLin); colour: density ratio s - 1, shade: θ, marker: d. "
              f"Runs: {_names(analysed)}.")))
     sections.append(sec)
@@ -565,13 +360,13 @@ def build_report(campaign_dir, echo: Callable[[str], None] | None = None, n_boot
     if analysed:
         def do_fit():
             nonlocal fit
-            from bedload.plots.rheology import plot_fit
-            from bedload.rheology.fit import fit_points, points_from_analyses, write_fit
+            from bedload.plots.paper.fit_mu_i import plot_fit_mu_i
+            from bedload.rheology.fitting import fit_points, points_from_analyses, write_fit
 
             points = points_from_analyses([r.analysis for r in analysed], names=[r.name for r in analysed])
             fit = fit_points(points, n_bootstrap=n_bootstrap, phi_max=PAPER_BEDLOAD.phi_max)
             write_fit(fit, out / "fit.json")
-            paths = plot_fit(points, fit, figdir / "fit")
+            paths = plot_fit_mu_i(points, fit, figdir / "fit")
             sec.html = fit_table(fit) + ("<p>φ_max is imposed at 0.61 as in the paper; fitted on I_dry in "
                                          "[0.01, 3] (paper section 5.1). Written to report/fit.json.</p>")
             used = [r["name"] for r in fit["runs"] if r.get("n_points", 0) > 0]
@@ -597,7 +392,7 @@ def build_report(campaign_dir, echo: Callable[[str], None] | None = None, n_boot
         targets = np.geomspace(lo, hi, ee_points)
 
         def sweep_with(label, fitted):
-            from bedload.twophase import sweep
+            from bedload.twophase.api import sweep
 
             say(f"report: EE sweep ({label})")
             ee_curves[label] = sweep(ee_case(base_run.case, fitted), targets)
@@ -613,7 +408,7 @@ def build_report(campaign_dir, echo: Callable[[str], None] | None = None, n_boot
         ee_text = (f"EE model on the case of run {base_run.name} (s - 1 = {base_run.s1:g}, d = {base_run.d_mm:g} mm), "
                    f"water depth chosen for each θ; " if ee_curves else "")
         _guard(sec, "Qs*(theta) figure", lambda: sec.figures.append(
-            (plot_transport(runs, ee_curves, figdir / "qs_theta.png"),
+            (plot_comp_qs_theta(runs, ee_curves, figdir / "qs_theta.png"),
              "Qs* against θ (paper figure 8): EL runs at the Shields number they reached with ±1 standard error "
              f"(runs: {_names(runs)}); {ee_text}MPM 1948 flume data and law, Wong & Parker 2006.")))
     sections.append(sec)
@@ -629,7 +424,7 @@ def build_report(campaign_dir, echo: Callable[[str], None] | None = None, n_boot
             group = [group[i] for i in idx]
 
         def compare():
-            from bedload.twophase import water_depth_for_shields
+            from bedload.twophase.api import water_depth_for_shields
 
             use_fit = fit if fit is not None and fit.get("n_runs", 0) >= MIN_RUNS_FOR_EE_FIT else None
             label = "fitted rheology" if use_fit is not None else "paper's rheology"
@@ -637,7 +432,7 @@ def build_report(campaign_dir, echo: Callable[[str], None] | None = None, n_boot
             for run in group:
                 _, sol = water_depth_for_shields(ee_case(run.case, use_fit), run.shields)
                 pairs.append((run, sol, label))
-            sec.figures.append((plot_ee_el_profiles(pairs, figdir / "ee_el_profiles.png"),
+            sec.figures.append((plot_comp_solid_pro(pairs, figdir / "ee_el_profiles.png"),
                                 f"φ, <v_x>^s and q_s against the height above the nominal bed top z_b (paper figure 9), "
                                 f"EE with the {label} at each run's reached θ. Runs: {_names(group)}."))
         if group:
@@ -684,7 +479,7 @@ figure{margin:1em 0}figcaption{font-size:13px;color:#444;max-width:1000px}img{ma
 def render(name: str, description: str, sections: list[Section]) -> str:
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>bedload campaign {html.escape(name)}</title>"
              f"<style>{CSS}</style></head><body><h1>Campaign {html.escape(name)}</h1>"
-             f"<p>{html.escape(description)}</p><p>bedload {html.escape(bedload.__version__)}</p>"]
+             f"<p>{html.escape(description)}</p><p>bedload {html.escape(__version__)}</p>"]
     for k, sec in enumerate(sections):
         if k:
             parts.append("</section>")
@@ -703,5 +498,22 @@ def render(name: str, description: str, sections: list[Section]) -> str:
     return "\n".join(parts)
 
 
-__all__ = ["build_report", "load_runs", "representative_run", "plot_transport", "plot_inertial", "plot_st_r",
-           "plot_ee_el_profiles"]
+__all__ = ["build_report", "report_command", "render", "Section", "load_runs", "representative_run", "RunData",
+           "REPRESENTATIVE", "PAPER_VALUES", "PAPER_CLAIMS"]
+
+
+def report_command(campaign_dir: Path, echo: Callable[[str], None] | None = None) -> Path:
+    """Build ``DIR/report/index.html``; returns its path. The cost model is fitted here, on the campaign
+    side, written to ``DIR/cost.json`` and handed to the report."""
+    from bedload.campaign.cost import write_campaign_cost
+
+    campaign_dir = Path(campaign_dir)
+    if not campaign_dir.is_dir():
+        raise InputError(f"report: campaign directory '{campaign_dir}' does not exist")
+    if not (campaign_dir / "summary.csv").is_file():
+        raise InputError(f"report: {campaign_dir} has no summary.csv (not written by `bedload campaign`)")
+    cost = write_campaign_cost(campaign_dir)
+    path = build_report(campaign_dir, echo=echo, cost=cost)
+    if echo:
+        echo(f"report: {path}")
+    return path

@@ -1,0 +1,116 @@
+"""The campaign's finished runs as the report's figures see them, and the pieces those figures share.
+
+:class:`RunData` (one finished run: its summary row, directory, case and rheology analysis), :func:`load_runs`
+(read ``DIR/summary.csv`` and the runs' ``profiles.nc``), :func:`same_group` (the runs of one s - 1 and d),
+the paper's run symbols (:func:`run_style`: marker by d, colour by s - 1, shade by the Shields number) and
+small drawing helpers. Used by the figure modules of :mod:`bedload.plots.paper`, by
+:mod:`bedload.plots.cost_figure` and by :mod:`bedload.plots.report`; imports none of them.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+MARKER_OF_D = {3.0: "o", 6.0: "+", 12.0: "x"}            # grain diameter (mm) -> marker, as in the paper
+CMAP_OF_S1 = {0.375: "Greens", 0.75: "Reds", 1.5: "Blues"}  # density ratio s - 1 -> colour map
+
+
+def num(value) -> float:
+    """``float(value)``, NaN for what is no number (an empty cell of summary.csv, None)."""
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+@dataclass
+class RunData:
+    name: str
+    row: dict[str, Any]
+    path: Path
+    case: Any = None
+    analysis: Any = None
+
+    @property
+    def shields(self) -> float:
+        return num(self.row.get("shields"))
+
+    @property
+    def s1(self) -> float:
+        return num(self.row.get("s_minus_one"))
+
+    @property
+    def d_mm(self) -> float:
+        return num(self.row.get("diameter_mm"))
+
+
+def load_runs(campaign_dir: Path) -> tuple[list[dict[str, str]], list[RunData], list[str]]:
+    """Summary rows, the finished runs (with case and rheology analysis when they can be made) and notes."""
+    from bedload.case import case_from_dict
+
+    notes = []
+    with open(campaign_dir / "summary.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    finished = []
+    for row in rows:
+        path = campaign_dir / "runs" / row["name"]
+        if row.get("status") != "done" or not (path / "profiles.nc").is_file():
+            continue
+        run = RunData(row["name"], row, path)
+        try:
+            import xarray as xr
+
+            with xr.open_dataset(path / "profiles.nc", engine="h5netcdf") as ds:
+                run.case = case_from_dict(tomllib.loads(ds.attrs["case"]), source=str(path))
+        except Exception as error:
+            notes.append(f"{run.name}: profiles.nc unreadable ({type(error).__name__}: {error}); left out")
+            continue
+        try:
+            from bedload.rheology.analysis import analyze_run
+
+            run.analysis = analyze_run(path)
+        except Exception as error:
+            notes.append(f"{run.name}: no rheology analysis ({type(error).__name__}: {error})")
+        finished.append(run)
+    return rows, finished, notes
+
+
+def same_group(runs: list[RunData], ref: RunData) -> list[RunData]:
+    """Runs with the same s - 1 and d as ``ref``, by Shields number."""
+    group = [r for r in runs if abs(r.s1 - ref.s1) < 1e-9 and abs(r.d_mm - ref.d_mm) < 1e-9]
+    return sorted(group, key=lambda r: r.shields)
+
+
+# --- drawing ---------------------------------------------------------------------------------------------
+def theta_range(runs: list[RunData]) -> tuple[float, float]:
+    """The smallest and largest finite Shields number of the runs ((0, 1) when none)."""
+    th = [r.shields for r in runs if math.isfinite(r.shields)]
+    return (min(th), max(th)) if th else (0.0, 1.0)
+
+
+def run_style(run: RunData, theta_range: tuple[float, float]):
+    """The paper's symbols: marker by d, colour by s - 1, shade by the Shields number."""
+    marker = MARKER_OF_D.get(round(run.d_mm, 6), "s")
+    cmap = matplotlib.colormaps[CMAP_OF_S1.get(round(run.s1, 6), "Purples")]
+    lo, hi = theta_range
+    t = 0.5 if not (math.isfinite(run.shields) and hi > lo) else (run.shields - lo) / (hi - lo)
+    return marker, cmap(0.45 + 0.5 * t)
+
+
+def scatter(ax, x, y, marker, colour, label):
+    """One run's points (small, half transparent; thin lines for the + and x markers)."""
+    kw = dict(s=7, marker=marker, color=colour, label=label, alpha=0.7)
+    if marker in ("+", "x"):
+        kw["linewidths"] = 0.8
+    ax.scatter(x, y, **kw)
+
+
+__all__ = ["RunData", "load_runs", "same_group", "num", "theta_range", "run_style", "scatter", "MARKER_OF_D",
+           "CMAP_OF_S1"]
