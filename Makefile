@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-fast install bench clean paper
+.PHONY: demo test test-slow test-all install bench clean paper
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -17,13 +17,17 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/bedload demo --out out/demo
 
+# `make test`: the unit and verification tests (about a minute on 2 cores); `make test-slow`: the end-to-end
+# runs marked slow (campaigns on Dask, report builds, the examples); CI (.ci/run) runs both.
 test: $(STAMP)
 	$(BIN)/python -m bedload.warp_runtime
-	$(BIN)/python -m pytest -n 2 --dist loadfile -q
-
-test-fast: $(STAMP)
-	$(BIN)/python -m bedload.warp_runtime
 	$(BIN)/python -m pytest -n 2 --dist loadfile -q -m "not slow"
+
+test-slow: $(STAMP)
+	$(BIN)/python -m bedload.warp_runtime
+	$(BIN)/python -m pytest -n 2 --dist loadfile -q -m slow
+
+test-all: test test-slow
 
 bench: $(STAMP)
 	$(BIN)/bedload bench

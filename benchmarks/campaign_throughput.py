@@ -42,7 +42,7 @@ cell_size = [6, 8]
 
 
 def main():
-    from bedload.campaign import load_campaign, run_campaign
+    from bedload.campaign import execute_campaign, load_campaign
     from bedload.campaign.cost import estimate_campaign_cost, fit_cost_model
 
     parser = argparse.ArgumentParser()
@@ -56,7 +56,7 @@ def main():
         for n in args.workers:
             out = scratch / f"smoke_{n}"
             started = time.perf_counter()
-            summary = run_campaign(SMOKE, out, workers=n)
+            summary = execute_campaign(SMOKE, out, workers=n)
             wall = time.perf_counter() - started
             records[n] = {"wall_s": wall, "done": summary.done, "failed": summary.failed,
                           "run_wall_s": [r.get("wall_time_s") for r in summary.rows]}
@@ -69,7 +69,7 @@ def main():
         if args.sizes:
             path = scratch / "sizes.toml"
             path.write_text(SIZES)
-            summary = run_campaign(path, scratch / "sizes", workers=1)
+            summary = execute_campaign(path, scratch / "sizes", workers=1)
             rows += summary.rows
             for r in summary.rows:
                 print(f"  {r['name']}: {r.get('particles')} particles, {r.get('sim_wall_time_s', 0):.1f} s loop")

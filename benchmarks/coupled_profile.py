@@ -25,9 +25,9 @@ from pathlib import Path
 import numpy as np
 
 from bedload.case import load_case
-from bedload.coupling.run import schedule
+from bedload.coupling.operations import standard_operations
 from bedload.coupling.simulation import CoupledSimulation
-from bedload.dem.bench import DEFAULT_COUPLED_CASE
+from bedload.coupling.bench import DEFAULT_COUPLED_CASE
 from bedload.io.checkpoint import load_state, save_state
 from bedload.warp_runtime import init_warp
 
@@ -48,13 +48,14 @@ def prepared(case_file: Path, state_file: Path | None, spinup: float, out: Path)
     if state_file is not None and state_file.is_file():
         sim = CoupledSimulation.from_state(case, load_state(state_file))
         sim.log = lambda line: None
-        schedule(sim, out)
-        sim.restore_operations()
+        for operation in standard_operations(sim, out):
+            sim.add(operation)
         return sim
     sim = CoupledSimulation.create(case, log=lambda line: None)
     sim.log = lambda line: None
-    schedule(sim, out)
-    sim.run(until=spinup)
+    for operation in standard_operations(sim, out):
+        sim.add(operation)
+    sim.advance(until=spinup)
     if state_file is not None:
         save_state(state_file, sim.state())
     return sim
@@ -159,14 +160,14 @@ def host_parts(sim, reps: int = 20) -> dict:
             times.append(time.process_time() - start)
         return 1e3 * float(np.median(times))
 
-    fluid_backup = copy.deepcopy(sim.fluid.u)
+    fluid_backup = copy.deepcopy(sim.column.u)
     out["fluid_update (averaging + solve)"] = timed(sim.fluid_update)
-    sim.fluid.u = fluid_backup
+    sim.column.u = fluid_backup
     phi = sim.last["phi_nodes"]
     beta = sim.last["beta_nodes"]
-    out["fluid solve"] = timed(lambda: sim.fluid.step(sim.case.numerics.fluid_period, phi=phi, beta=beta,
+    out["fluid solve"] = timed(lambda: sim.column.step(sim.case.numerics.fluid_period, phi=phi, beta=beta,
                                                       vp=np.zeros_like(phi)))
-    sim.fluid.u = fluid_backup
+    sim.column.u = fluid_backup
     ops = {type(op).__name__: op for op in sim.operations}
     sampler, health = ops["ProfileSampler"], ops["HealthCheck"]
     out["profile sample"] = timed(lambda: sampler.sample(sim, sim.particle_snapshot()))

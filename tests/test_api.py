@@ -100,6 +100,7 @@ def test_clear_water_column_has_units():
 
 
 # --- the Euler-Euler model ---------------------------------------------------------------------------------
+@pytest.mark.slow          # end to end: ~10 s
 def test_twophase_solve_returns_a_dataset_and_hits_a_shields_target():
     # the paper's model (drift velocity) near theta 0.1, where its solves take a second or two
     case = bedload.load_case(ROOT / "examples" / "cases" / "r2d6s2.toml", **{"channel.water_depth": 4.0})
@@ -125,6 +126,7 @@ def small_case():
     return bedload.load_case(SMALL)
 
 
+@pytest.mark.slow          # end to end: ~10 s
 def test_run_returns_labelled_datasets_and_prints_nothing(small_case, tmp_path, monkeypatch, capfd):
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))      # where out=None runs
     result = bedload.run(small_case)
@@ -141,7 +143,8 @@ def test_run_returns_labelled_datasets_and_prints_nothing(small_case, tmp_path, 
     assert timeseries["time"].values[-1] == pytest.approx(periods * small_case.numerics.fluid_period)
     assert profiles.attrs["averaging_duration"] == pytest.approx(0.3)
     del result, profiles, timeseries
-    assert list(tmp_path.iterdir()) == []                       # the temporary run directory is gone
+    # the temporary run directory is gone (Warp may leave its own build files in the temporary directory)
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith("bedload-run-")] == []
 
 
 def test_run_in_a_directory_stops_and_resumes(small_case, tmp_path, capfd):
@@ -220,6 +223,70 @@ def test_user_operations_fire_on_their_triggers(small_case):
         sim.add(Recorder(), every=-1)
 
 
+class Counter(bedload.Operation):
+    """An operation with state of its own, checkpointed with the run."""
+
+    every = 0.05
+
+    def __init__(self):
+        self.periods = []
+
+    def act(self, sim):
+        self.periods.append(sim.period)
+
+    def state(self):
+        return {"periods": np.array(self.periods, dtype=np.int64)}
+
+    def restore(self, state):
+        self.periods = [int(k) for k in state["periods"]]
+
+
+def test_an_operation_with_state_is_checkpointed_and_restored_on_resume(small_case, tmp_path):
+    out = tmp_path / "run"
+    sim = bedload.CoupledSimulation(small_case, out, progress=False)
+    first = sim.add(Counter())
+    second = sim.add(Counter(), every=0.1)                        # a second of the class: its own entry
+    plain = sim.add(Recorder())                                   # no state(): starts afresh on resume
+    sim.run(until=0.2)
+    assert first.periods == [5, 10, 15, 20] and second.periods == [10, 20]
+    resumed = bedload.CoupledSimulation(None, out, resume=True, progress=False)
+    again, again_second, again_plain = resumed.add(Counter()), resumed.add(Counter(), every=0.1), resumed.add(Recorder())
+    assert again.periods == [5, 10, 15, 20] and again_second.periods == [10, 20] and again_plain.times == []
+    resumed.run(until=0.3)
+    assert again.periods == [5, 10, 15, 20, 25, 30] and again_second.periods == [10, 20, 30]
+    state = resumed.state()
+    assert {"ops/Counter/periods", "ops/Counter#2/periods"} <= set(state)
+    assert any(k.startswith("ops/ProfileSampler/") for k in state)   # the standard operations use the same way
+    assert isinstance(resumed.operations[0], bedload.Operation)     # one interface for theirs and yours
+
+
+def test_run_into_an_existing_file_is_one_line_and_exit_2(small_case, tmp_path):
+    case_file = tmp_path / "small.toml"
+    case_file.write_text(small_case.to_toml())
+    taken = tmp_path / "taken.txt"
+    taken.write_text("not a run directory\n")
+    result = subprocess.run([sys.executable, "-m", "bedload", "run", str(case_file), "--out", str(taken)],
+                            capture_output=True, text=True)
+    assert result.returncode == 2, result.stderr
+    assert "--out" in result.stderr and "not a directory" in result.stderr
+    assert result.stderr.strip().count("\n") == 0 and "Traceback" not in result.stderr
+    assert taken.read_text() == "not a run directory\n"
+    with pytest.raises(InputError, match="not a directory"):
+        bedload.run(small_case, taken)
+
+
+def test_an_empty_case_file_is_refused_not_run_as_the_default(tmp_path):
+    empty = tmp_path / "empty.toml"
+    empty.write_text("# nothing here yet\n")
+    with pytest.raises(InputError, match="empty"):
+        bedload.load_case(empty)
+    result = subprocess.run([sys.executable, "-m", "bedload", "validate", str(empty)], capture_output=True, text=True)
+    assert result.returncode == 2 and "empty" in result.stderr and result.stderr.strip().count("\n") == 0
+    named = tmp_path / "named.toml"
+    named.write_text('name = "defaults"\n')                       # the defaults, asked for on purpose
+    assert bedload.load_case(named).name == "defaults"
+
+
 # --- analysis and fit ---------------------------------------------------------------------------------------
 def test_analyze_and_fit_take_datasets_results_and_directories(tmp_path):
     from rh_synthetic import synthetic_profiles
@@ -272,7 +339,7 @@ def test_run_campaign_refuses_a_bad_campaign_before_writing(tmp_path):
 
 
 def test_summary_dataset_has_units():
-    from bedload.api import summary_dataset
+    from bedload.campaign import summary_dataset
     from bedload.campaign.runner import CampaignSummary
 
     rows = [{"name": "a", "status": "done", "shields": 0.2, "qs_star": 0.5, "device": "cpu", "error": None},
@@ -285,6 +352,7 @@ def test_summary_dataset_has_units():
 
 
 # --- the CLI is a layer over the same functions ----------------------------------------------------------
+@pytest.mark.slow          # end to end: ~10 s
 def test_cli_run_uses_the_api_and_lists_its_files(small_case, tmp_path):
     case_file = tmp_path / "small.toml"
     case_file.write_text(small_case.to_toml())
@@ -318,7 +386,7 @@ def test_the_api_page_documents_every_public_name_and_is_linked():
 def test_the_bar_shows_in_a_terminal_only(monkeypatch):
     import types
 
-    from bedload import api
+    from bedload import console
 
     class Stream:
         def __init__(self, tty):
@@ -329,14 +397,14 @@ def test_the_bar_shows_in_a_terminal_only(monkeypatch):
 
     monkeypatch.setenv("TERM", "xterm")
     monkeypatch.setattr(sys, "stderr", Stream(False))
-    assert not api._interactive_terminal()                      # a pipe, a file, pytest
+    assert not console.interactive_terminal()                      # a pipe, a file, pytest
     monkeypatch.setattr(sys, "stderr", Stream(True))
     monkeypatch.delitem(sys.modules, "ipykernel", raising=False)
-    assert api._interactive_terminal()                          # a terminal
+    assert console.interactive_terminal()                          # a terminal
     ZMQInteractiveShell = type("ZMQInteractiveShell", (), {})
     monkeypatch.setitem(sys.modules, "ipykernel", types.ModuleType("ipykernel"))
     monkeypatch.setitem(sys.modules, "IPython", types.SimpleNamespace(get_ipython=ZMQInteractiveShell))
-    assert not api._interactive_terminal()                      # a Jupyter notebook
+    assert not console.interactive_terminal()                      # a Jupyter notebook
 
 
 def test_bench_on_cuda_without_a_gpu_is_one_line_and_exit_2(monkeypatch, capsys):

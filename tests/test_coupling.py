@@ -15,7 +15,6 @@ from bedload.case import case_from_dict
 from bedload.coarse import SliceGrid, sliced_volumes
 from bedload.coupling.averaging import ProfileTransfer, particle_profiles
 from bedload.coupling.operations import HealthCheck, TimeSeries
-from bedload.coupling.run import run_case
 from bedload.coupling.simulation import CoupledSimulation, dem_params
 from bedload.dem import ParticleSystem
 from bedload.errors import SimulationError
@@ -27,6 +26,13 @@ SMALL = {"name": "small", "channel": {"cell_length": 4, "cell_width": 4, "mobile
          "numerics": {"max_spinup_duration": 0.3, "averaging_duration": 0.3, "checkpoint_period": 0.2,
                       "steady_window": 0.1, "block_duration": 0.1,
                       "sample_period": 0.05}}
+
+
+def run_case(case_file, out, resume=False, until=None):
+    """A run of ``bedload run``: the simulation and the files it wrote."""
+    sim = CoupledSimulation(case_file, out, resume=resume, progress=False)
+    sim.run(until=until)
+    return sim, sim.files
 
 
 def small_case(**updates):
@@ -44,7 +50,7 @@ def single_grain_simulation(case, z_grain, velocity):
     system = ParticleSystem(params, positions, 0.5 * d, [False, True], velocities=[velocity, [0, 0, 0]])
     fluid = FluidColumn.from_case(case)
     fluid.u = 2.0 * fluid.z / fluid.height   # a known linear profile (m/s)
-    sim = CoupledSimulation(case, system, fluid)
+    sim = CoupledSimulation.from_parts(case, system, fluid)
     sim._phi_nodes = np.full(fluid.z.size, 0.2)
     sim._upload_fluid()
     return sim, fluid
@@ -100,14 +106,14 @@ def test_fluid_receives_exactly_the_drag_the_grains_felt():
     # each step accumulated twice on the nodes (the call above and the one inside run)
     total_on_grains = felt.sum() / steps / sim.grid.area        # Pa, mean over the steps
     sim._steps_accumulated = 2 * steps
-    u_old = sim.fluid.u.copy()
+    u_old = sim.column.u.copy()
     sim.fluid_update()
     drag_nodes = sim.last["drag_density_nodes"]
     lost_by_fluid = np.sum(drag_nodes * sim.transfer.widths)
     assert total_on_grains > 0
     assert lost_by_fluid == pytest.approx(total_on_grains, rel=1e-9)
-    assert np.all(np.isfinite(sim.fluid.u)) and sim.last["phi_nodes"].max() <= 0.9
-    assert not np.array_equal(u_old, sim.fluid.u)
+    assert np.all(np.isfinite(sim.column.u)) and sim.last["phi_nodes"].max() <= 0.9
+    assert not np.array_equal(u_old, sim.column.u)
 
 
 def test_device_reaction_matches_the_host_hat_spreading():
@@ -125,13 +131,13 @@ def test_device_reaction_matches_the_host_hat_spreading():
     pos = sim.system.positions.numpy()
     vel = sim.system.velocities.numpy()
     f = case.fluid
-    u = np.interp(pos[:, 2], sim.fluid.z, sim.fluid.u)
+    u = np.interp(pos[:, 2], sim.column.z, sim.column.u)
     # the hindrance (1 - phi)^-3.1 of the law on the nodes, interpolated at the centres
     nodal = laws.drag.hindrance(np.minimum(sim._phi_nodes, 0.9), case.drag_law)
-    factor = np.interp(pos[:, 2], sim.fluid.z, nodal)
+    factor = np.interp(pos[:, 2], sim.column.z, nodal)
     drag = laws.drag_force(np.column_stack([u, 0 * u, 0 * u]) - vel, case.d, f.density, f.viscosity,
                            law=case.drag_law, hindrance_factor=factor)[:, 0]
-    expected = hat_density(sim.fluid.z, pos[:, 2], drag, sim.grid.area)
+    expected = hat_density(sim.column.z, pos[:, 2], drag, sim.grid.area)
     # at a grain sitting on a node the kernel's drag is the law at that node's phi
     assert np.allclose(laws.drag_force(0.3, case.d, f.density, f.viscosity, 0.4),
                        laws.drag_force(0.3, case.d, f.density, f.viscosity, hindrance_factor=0.6**-3.1), rtol=1e-14)

@@ -36,7 +36,11 @@ def test_there_are_examples_and_each_says_what_it_writes():
         assert promised_files(script), f"{script.name}: no 'Writes:' line in its docstring"
 
 
-@pytest.mark.parametrize("script", SCRIPTS, ids=[s.stem for s in SCRIPTS])
+FAST_EXAMPLES = {"clear_water"}          # the others run coupled or EE sweeps: 7-25 s each, marked slow
+
+
+@pytest.mark.parametrize("script", [pytest.param(s, id=s.stem, marks=() if s.stem in FAST_EXAMPLES else pytest.mark.slow)
+                                    for s in SCRIPTS])
 def test_example_runs_and_writes_what_it_says(script, tmp_path):
     out = tmp_path / "out"
     env = dict(os.environ, MPLBACKEND="Agg")

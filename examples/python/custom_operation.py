@@ -51,6 +51,18 @@ class TopLayerVelocity(bedload.Operation):
         self.times.append(sim.time)
         self.edges = edges
 
+    def state(self):
+        """What the run's checkpoint keeps of this operation: a resumed run carries on with its records."""
+        kept = {"times": np.array(self.times), "rows": np.array(self.rows)}
+        if hasattr(self, "edges"):
+            kept["edges"] = self.edges
+        return kept
+
+    def restore(self, state):
+        self.times, self.rows = list(state["times"]), list(state["rows"])
+        if "edges" in state:
+            self.edges = state["edges"]
+
     def to_dataarray(self):
         centres = 0.5 * (self.edges[1:] + self.edges[:-1])
         return xr.DataArray(np.array(self.rows), dims=("time", "x"),

@@ -13,37 +13,37 @@ Public names: ``load_case``, ``clear_water``, ``run``, ``RunResult``, ``CoupledS
 ``ConvergenceError``, ``SimulationError``, and the modules ``twophase`` (``solve``, ``sweep``), ``campaign``,
 ``rheology``. They are imported on first use, so ``import bedload`` stays fast.
 
-Parts (see docs/architecture.md):
-
-- :mod:`bedload.api`       the public Python API (re-exported here)
-- :mod:`bedload.case`      validated case files (TOML) and their derived numbers
-- :mod:`bedload.laws`      small pure physical laws shared by every model
-- :mod:`bedload.fluid`     the 1D volume-averaged turbulent fluid column
-- :mod:`bedload.dem`       the discrete-element engine (NVIDIA Warp kernels, CPU and CUDA)
-- :mod:`bedload.twophase`  the 1D Euler-Euler model with the mu(I) rheology
+Each public name lives in the package that owns it (docs/architecture.md): ``load_case`` and ``Case`` in
+:mod:`bedload.case`; ``run``, ``CoupledSimulation``, ``Operation``, ``Periodic``, ``RunResult`` in
+:mod:`bedload.coupling`; ``clear_water`` in :mod:`bedload.fluid`; ``analyze`` and ``fit`` in
+:mod:`bedload.rheology`; ``run_campaign`` in :mod:`bedload.campaign`; ``solve`` and ``sweep`` in
+:mod:`bedload.twophase`. This module only hands them on, and no module of the package imports it.
 
 All quantities are SI inside the package.
 """
 
-__version__ = "0.1.0"
+from bedload.version import __version__
 
-_API = ("load_case", "clear_water", "run", "RunResult", "CoupledSimulation", "Operation", "Periodic", "analyze",
-        "fit", "run_campaign")
-_ELSEWHERE = {"Case": "bedload.case", "InputError": "bedload.errors", "ConvergenceError": "bedload.errors",
-              "SimulationError": "bedload.errors"}
-_MODULES = ("api", "case", "campaign", "coarse", "coupling", "dem", "errors", "fluid", "io", "laws", "plots",
+_PUBLIC = {
+    "load_case": "bedload.case", "Case": "bedload.case",
+    "clear_water": "bedload.fluid",
+    "run": "bedload.coupling", "RunResult": "bedload.coupling", "CoupledSimulation": "bedload.coupling",
+    "Operation": "bedload.coupling", "Periodic": "bedload.coupling",
+    "analyze": "bedload.rheology", "fit": "bedload.rheology",
+    "run_campaign": "bedload.campaign",
+    "InputError": "bedload.errors", "ConvergenceError": "bedload.errors", "SimulationError": "bedload.errors",
+}
+_MODULES = ("case", "campaign", "coarse", "coupling", "dem", "errors", "fluid", "io", "laws", "plots",
             "rheology", "twophase", "units")
 
-__all__ = ["__version__", *_API, *_ELSEWHERE, "twophase"]
+__all__ = ["__version__", *_PUBLIC, "twophase"]
 
 
 def __getattr__(name):
     import importlib
 
-    if name in _API:
-        value = getattr(importlib.import_module("bedload.api"), name)
-    elif name in _ELSEWHERE:
-        value = getattr(importlib.import_module(_ELSEWHERE[name]), name)
+    if name in _PUBLIC:
+        value = getattr(importlib.import_module(_PUBLIC[name]), name)
     elif name in _MODULES:
         value = importlib.import_module(f"bedload.{name}")
     else:
@@ -53,4 +53,4 @@ def __getattr__(name):
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_API) | set(_ELSEWHERE) | set(_MODULES))
+    return sorted(set(globals()) | set(_PUBLIC) | set(_MODULES))

@@ -321,9 +321,66 @@ def read_toml(path: str | Path, kind: str = "case") -> dict[str, Any]:
         raise InputError(f"{path}: not valid TOML: {str(error).splitlines()[0]}") from None
 
 
-def load_case(path: str | Path) -> Case:
-    """Read and validate a TOML case file."""
-    return case_from_dict(read_toml(path, "case"), source=str(path))
+def _set_dotted(data: dict, key: str, value: Any, source: str) -> None:
+    """data["a"]["b"] = value for key "a.b" (or "a__b"); tables given as dicts are merged."""
+    parts = key.replace("__", ".").split(".")
+    if any(not p for p in parts):
+        raise InputError(f"{source}: override '{key}': empty part in the dotted key (use e.g. 'channel.water_depth')")
+    table = data
+    for depth, part in enumerate(parts[:-1]):
+        nxt = table.setdefault(part, {})
+        if not isinstance(nxt, dict):
+            where = ".".join(parts[:depth + 1])
+            raise InputError(f"{source}: override '{key}': {where} is a value, not a table")
+        table = nxt
+    last = parts[-1]
+    if isinstance(value, dict) and isinstance(table.get(last), dict):
+        for sub, sub_value in value.items():
+            _set_dotted(table[last], str(sub), sub_value, source)
+    else:
+        table[last] = value
+
+
+def read_case_file(path: str | Path) -> dict[str, Any]:
+    """The tables of a case file; an empty file is refused (it would silently run the default case)."""
+    data = read_toml(path, "case")
+    if not data:
+        raise InputError(f"{path}: the case file is empty; give at least one table ([particles], [channel], "
+                         f"[numerics], ...) or a name = \"...\" to run the defaults on purpose")
+    return data
+
+
+def load_case(source: "Case | dict | str | Path", /, **overrides: Any) -> Case:
+    """A validated :class:`~bedload.case.Case` from a TOML file, a dict or a Case, with overrides.
+
+    ``source``: a path to a case file (see docs/case-files.md), a dict with the same tables, or a Case.
+    ``overrides``: fields to replace, named by dotted keys (``**{"channel.water_depth": 12}``) or with a
+    double underscore (``channel__water_depth=12``); a table may also be given as a dict
+    (``channel={"water_depth": 12}``). Values follow the case-file rules: plain numbers are SI, strings carry
+    units (``"6 mm"``), channel lengths are in particle diameters. Every default is resolved.
+
+    Raises :class:`InputError` with one line naming the field and the allowed range (an unknown key, a wrong
+    unit, a value out of range, a missing or empty file), the same message ``bedload validate`` prints.
+    """
+    import copy
+    import os
+
+    if isinstance(source, Case):
+        data, label = source.to_dict(), "case"
+    elif isinstance(source, dict):
+        data, label = copy.deepcopy(source), "case"
+    elif isinstance(source, (str, os.PathLike)):
+        data, label = read_case_file(source), str(source)
+    else:
+        raise InputError(f"load_case: expected a case file path, a dict or a Case (got {type(source).__name__})")
+    for key, value in overrides.items():
+        _set_dotted(data, key, value, label)
+    return case_from_dict(data, source=label)
+
+
+def as_case(case: "Case | dict | str | Path") -> Case:
+    """``case`` itself when it is a :class:`Case`, else :func:`load_case` of it."""
+    return case if isinstance(case, Case) else load_case(case)
 
 
 @dataclass(frozen=True)

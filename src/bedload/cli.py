@@ -11,7 +11,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from bedload import __version__
+from bedload.version import __version__
 from bedload.errors import ConvergenceError, InputError, SimulationError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
@@ -51,7 +51,7 @@ def main(version: bool = typer.Option(False, "--version", callback=_version, is_
 @user_errors
 def validate(case_file: Path = typer.Argument(..., help="Case file (TOML).")):
     """Check a case file and print the resolved case with its derived numbers."""
-    from bedload.api import load_case
+    from bedload.case import load_case
 
     case = load_case(case_file)
     console.print(f"[bold]{case.name}[/bold]: {case.description}")
@@ -86,7 +86,8 @@ def run_command(
                                           help="Stop (with a checkpoint) at this simulated time (s)."),
 ):
     """Run the coupled DEM-fluid (Euler-Lagrange) simulation of a case."""
-    from bedload.api import CoupledSimulation, load_case
+    from bedload.case import load_case
+    from bedload.coupling import CoupledSimulation
 
     if device not in ("cpu", "cuda"):
         raise InputError(f"--device: must be cpu or cuda (got {device!r})")
@@ -131,7 +132,7 @@ def bench(
         if not cuda_available():
             raise InputError("--device cuda: Warp sees no CUDA device on this machine (use --device cpu)")
     if coupled:
-        from bedload.dem.bench import DEFAULT_COUPLED_CASE, format_coupled, run_coupled_benchmark
+        from bedload.coupling.bench import DEFAULT_COUPLED_CASE, format_coupled, run_coupled_benchmark
 
         path = case_file or DEFAULT_COUPLED_CASE
         if not path.is_file():
@@ -252,7 +253,7 @@ def campaign(
 @user_errors
 def report(campaign_dir: Path = typer.Argument(..., help="Campaign directory written by `bedload campaign`.")):
     """Build DIR/report/index.html: profiles, rheology, fits, Qs*(theta) and EE-EL comparisons of a campaign."""
-    from bedload.campaign import report_command
+    from bedload.plots.report import report_command
 
     path = report_command(campaign_dir, echo=lambda line: err_console.print(line, markup=False))
     console.print(f"  report     {path}")

@@ -29,9 +29,9 @@ def run_demo(out: Path, console: Console, el_averaging: float | None = None) -> 
     import numpy as np
     import xarray as xr
 
-    from bedload.coupling.run import run_case
-    from bedload.rheology.commands import analyze_command
+    from bedload.coupling import CoupledSimulation
     from bedload.fluid.clear_water import clear_water_profile
+    from bedload.rheology.commands import analyze_command
     from bedload.plots.profiles import plot_clear_water, plot_run_profiles
     from bedload.twophase import sweep, write_sweep
 
@@ -53,8 +53,10 @@ def run_demo(out: Path, console: Console, el_averaging: float | None = None) -> 
     run_dir = out / "el_run"
     resume = (run_dir / "checkpoint.npz").exists() and not (run_dir / "profiles.nc").exists()
     if not (run_dir / "profiles.nc").exists():
-        run_case(None if resume else case_file, run_dir, resume=resume, averaging_duration=el_averaging,
-                 echo=lambda line: console.print("    " + line, markup=False, highlight=False, soft_wrap=True))
+        CoupledSimulation(None if resume else case_file, run_dir, resume=resume, duration=el_averaging,
+                          progress=False,
+                          log=lambda line: console.print("    " + line, markup=False, highlight=False,
+                                                         soft_wrap=True)).run()
     profiles = xr.load_dataset(run_dir / "profiles.nc")
     written["el_profiles"] = run_dir / "profiles.nc"
     written["el_plot"] = plot_run_profiles(profiles, out / "el_profiles.png", case.d,

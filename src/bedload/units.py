@@ -45,3 +45,21 @@ def parse_quantity(value, dimension: str) -> float:
     if unit not in table:
         raise ValueError(f"unit {unit!r} is not a unit of {dimension.replace('_', ' ')} (use one of {', '.join(table)})")
     return number * table[unit]
+
+
+def check_seconds(name: str, value, low_open: bool = True) -> float | None:
+    """``value`` as a float number of seconds in (0, 1e7] (``low_open=False``: [0, 1e7]); None stays None.
+    InputError naming ``name`` and the range otherwise."""
+    import math
+
+    from bedload.errors import InputError
+
+    if value is None:
+        return None
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected a number of seconds (got {value!r})") from None
+    if not (math.isfinite(value) and (value > 0 if low_open else value >= 0) and value <= 1e7):
+        raise InputError(f"{name}: must be in {'(' if low_open else '['}0, 1e7] s (got {value!r})")
+    return value

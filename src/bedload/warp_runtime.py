@@ -81,6 +81,18 @@ def cuda_available() -> bool:
     return wp.get_cuda_device_count() > 0
 
 
+def check_device(device: str) -> str:
+    """``device`` when it is "cpu", "cuda" or "cuda:N" and usable here; InputError (one line) otherwise."""
+    from bedload.errors import InputError
+
+    if not isinstance(device, str) or not (device in ("cpu", "cuda") or
+                                           (device.startswith("cuda:") and device[5:].isdigit())):
+        raise InputError(f"device: must be 'cpu', 'cuda' or 'cuda:N' (got {device!r})")
+    if device.startswith("cuda") and not cuda_available():
+        raise InputError(f"device: {device!r} asked for but Warp sees no CUDA device here (use device='cpu')")
+    return device
+
+
 KERNEL_MODULES = ("bedload.dem.laws", "bedload.dem.kernels", "bedload.coupling.fluid_forces", "bedload.coarse.kernels")
 
 

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from bedload.campaign import campaign_command, load_campaign, parse_campaign, report_command, run_campaign
+from bedload.campaign import campaign_command, execute_campaign, load_campaign, parse_campaign
+from bedload.plots.report import report_command
 from bedload.campaign.cost import estimate_campaign_cost, fit_cost_model
 from bedload.errors import InputError
 
@@ -44,7 +45,7 @@ def smoke_dir(tmp_path_factory):
     smoke = root / "smoke.toml"             # the smoke campaign without the depth correction (that has its own
     smoke.write_text(SMOKE.read_text() + "\n[execution]\ndepth_correction = false\n")   # tests): half the time
     seen = []
-    summary = run_campaign(smoke, out, workers=2, progress=lambda done, total, row: seen.append((done, total, row)))
+    summary = execute_campaign(smoke, out, workers=2, progress=lambda done, total, row: seen.append((done, total, row)))
     return out, summary, seen
 
 
@@ -125,6 +126,7 @@ def test_bad_options_and_directories_are_refused_before_writing(tmp_path):
 
 
 # --- execution --------------------------------------------------------------------------------------------
+@pytest.mark.slow          # end to end: real runs on Dask workers
 def test_smoke_campaign_completes_on_two_workers(smoke_dir):
     out, summary, seen = smoke_dir
     assert summary.done == 4 and summary.failed == 0 and summary.pending == 0 and summary.workers == 2
@@ -147,12 +149,13 @@ def test_smoke_campaign_completes_on_two_workers(smoke_dir):
     assert [r["name"] for r in meta["runs"]] == list(rows)
 
 
+@pytest.mark.slow          # end to end: real runs on Dask workers
 def test_failed_run_is_reported_and_does_not_stop_the_others(tmp_path):
     # particles.stiffness = 0.5 N/m passes validation, but such soft grains never settle: SimulationError
     path = tmp_path / "fail.toml"
     path.write_text(TINY_BASE + '\n[[runs]]\nname = "good"\nwater_depth = 6\n'
                     '\n[[runs]]\nname = "soft"\nwater_depth = 6\nstiffness = "0.5 N/m"\n')
-    summary = run_campaign(path, tmp_path / "out", workers=2)
+    summary = execute_campaign(path, tmp_path / "out", workers=2)
     rows = read_csv(tmp_path / "out" / "summary.csv")
     assert rows["good"]["status"] == "done" and rows["soft"]["status"] == "failed"
     assert "SimulationError" in rows["soft"]["error"] and "settle" in rows["soft"]["error"]
@@ -163,6 +166,7 @@ def test_failed_run_is_reported_and_does_not_stop_the_others(tmp_path):
     assert "soft" in page and "SimulationError" in page
 
 
+@pytest.mark.slow          # end to end: real runs on Dask workers
 def test_interrupted_campaign_restarts_without_rerunning_finished_runs(tmp_path):
     path = tmp_path / "restart.toml"
     path.write_text('run_name = "h{water_depth:g}"\n' + TINY_BASE + '\n[product]\nwater_depth = [5, 6, 7]\n')
@@ -175,7 +179,7 @@ def test_interrupted_campaign_restarts_without_rerunning_finished_runs(tmp_path)
         raise Stop(row["name"])
 
     with pytest.raises(Stop) as info:
-        run_campaign(path, out, workers=1, progress=stop_after_first)
+        execute_campaign(path, out, workers=1, progress=stop_after_first)
     first = str(info.value)
     rows = read_csv(out / "summary.csv")
     assert rows[first]["status"] == "done"
@@ -184,11 +188,11 @@ def test_interrupted_campaign_restarts_without_rerunning_finished_runs(tmp_path)
     stamps = {p.name: p.stat().st_mtime_ns for p in finished.iterdir()}
     log = (finished / "log.txt").read_text()
 
-    summary = run_campaign(path, out, workers=1)
+    summary = execute_campaign(path, out, workers=1)
     assert summary.done == 3 and summary.skipped == 1 and summary.executed == 2
     assert {p.name: p.stat().st_mtime_ns for p in finished.iterdir()} == stamps   # nothing touched
     assert (finished / "log.txt").read_text() == log
-    again = run_campaign(path, out, workers=1)                    # complete: nothing submitted at all
+    again = execute_campaign(path, out, workers=1)                    # complete: nothing submitted at all
     assert again.executed == 0 and again.skipped == 3 and again.done == 3
 
 
@@ -199,7 +203,7 @@ def test_restart_with_changed_parameters_is_refused(tmp_path):
     out.mkdir()
     (out / "campaign.json").write_text(json.dumps({"runs": [{"name": "a", "case": "other", "shields_target": None}]}))
     with pytest.raises(InputError, match="other parameters"):
-        run_campaign(path, out)
+        execute_campaign(path, out)
 
 
 def test_dask_resources_limit_runs_per_worker(tmp_path):
@@ -211,7 +215,7 @@ def test_dask_resources_limit_runs_per_worker(tmp_path):
     path.write_text(TINY_BASE + '\n[execution]\nresources = {GPU = 1}\n[[runs]]\nname = "r"\nwater_depth = 6\n')
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, resources={"GPU": 1},
                       dashboard_address=None) as cluster, Client(cluster) as client:
-        summary = run_campaign(path, tmp_path / "out", scheduler=client)
+        summary = execute_campaign(path, tmp_path / "out", scheduler=client)
         assert summary.done == 1
         assert cluster.scheduler_address
 
@@ -234,6 +238,7 @@ def test_report_builds_with_every_figure(smoke_dir):
     assert "src='figures" not in page                            # self-contained
 
 
+@pytest.mark.slow          # end to end: real runs on Dask workers
 def test_report_notes_missing_pieces_instead_of_crashing(tmp_path, smoke_dir):
     out, _, _ = smoke_dir
     one = tmp_path / "one"
@@ -259,6 +264,7 @@ def test_report_notes_missing_pieces_instead_of_crashing(tmp_path, smoke_dir):
     assert "no finished run with a rheology analysis" in page and "nothing to fit" in page
 
 
+@pytest.mark.slow          # end to end: real runs on Dask workers
 def test_cost_model_estimates_the_realistic_campaign(smoke_dir):
     out, summary, _ = smoke_dir
     model = fit_cost_model(summary.rows)
@@ -271,11 +277,12 @@ def test_cost_model_estimates_the_realistic_campaign(smoke_dir):
 
 
 @pytest.mark.slow
-def test_report_does_not_import_the_campaign_package_and_gets_the_cost_handed_in(smoke_dir):
-    source = (ROOT / "src" / "bedload" / "plots" / "report.py").read_text()
+def test_the_campaign_package_does_not_import_the_report_and_the_cost_is_handed_in(smoke_dir):
     import re
 
-    assert not re.search(r"^\s*(from|import)\s+bedload\.campaign|from bedload import campaign", source, re.M)
+    for path in (ROOT / "src" / "bedload" / "campaign").glob("*.py"):     # the report sits above (layers)
+        source = path.read_text()
+        assert not re.search(r"^\s*(from|import)\s+bedload\.plots|from bedload import plots", source, re.M), path
     out, summary, _ = smoke_dir
     cost = json.loads((out / "cost.json").read_text())           # written by run_campaign (campaign side)
     assert cost["model"]["c_particle_step"] > 0 and cost["estimate"]["core_seconds"] > 0
@@ -319,6 +326,7 @@ def test_paper_tables_from_a_synthetic_campaign_directory(tmp_path):
     assert not (tmp_path / "x.txt").exists() and not (tmp_path / "x.csv").exists()
 
 
+@pytest.mark.slow          # end to end: real runs on Dask workers
 def test_report_renders_offline_in_headless_chromium(smoke_dir, tmp_path):
     from bedload.plots.browser import check_report, external_urls, find_chromium
 

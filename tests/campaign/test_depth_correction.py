@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-import bedload.coupling.run as coupling_run
+import bedload.campaign.execute as campaign_execute
 import bedload.twophase as twophase
-from bedload.campaign import parse_campaign, run_campaign
+from bedload.campaign import execute_campaign, parse_campaign
 from bedload.campaign.execute import corrected_depth, execute_run, read_run_row
 from bedload.campaign.runner import _spec_payload
 
@@ -27,12 +27,12 @@ BASE = {"base": {"name": "fake", "channel": {"cell_length": 4, "cell_width": 4, 
 
 
 def fake_world(monkeypatch, reach, calls):
-    """EE targeting: depth = 30 theta (d); EL: theta reached = reach(depth). Writes what run_case writes."""
+    """EE targeting: depth = 30 theta (d); EL: theta reached = reach(depth). Writes what a run writes."""
 
     def water_depth_for_shields(case, target, rtol=0.005):
         return 30.0 * target, SimpleNamespace(shields=target, qs_star=1.0)
 
-    def run_case(case_file, out, device="cpu", resume=False):
+    def simulate_run(case_file, out, device="cpu", resume=False):
         from bedload.case import load_case
 
         out = Path(out)
@@ -45,10 +45,10 @@ def fake_world(monkeypatch, reach, calls):
         (out / "case.toml").write_text(case.to_toml())
         ds.to_netcdf(out / "profiles.nc", engine="h5netcdf")
         return SimpleNamespace(phase="done", time=0.4, wall_time=0.01,
-                               system=SimpleNamespace(positions=np.zeros((10, 3)), step=100)), {}
+                               system=SimpleNamespace(positions=np.zeros((10, 3)), step=100))
 
     monkeypatch.setattr(twophase, "water_depth_for_shields", water_depth_for_shields)
-    monkeypatch.setattr(coupling_run, "run_case", run_case)
+    monkeypatch.setattr(campaign_execute, "simulate_run", simulate_run)
 
 
 def spec_of(shields, **execution):
@@ -127,6 +127,7 @@ def test_an_uncorrected_finished_run_is_pending_and_a_crashed_correction_is_redo
     assert not (rdir / "attempt1.tmp").exists() and not (rdir / "correction.json").exists()
 
 
+@pytest.mark.slow          # end to end: a real run through Dask
 def test_a_real_tiny_run_is_corrected_and_summary_says_so(tmp_path):
     """The Dask path with a real (0.4 s) coupled run: its reached theta misses the EE target by more than
     1 % (the smoke runs miss by 6-21 %), so it runs again at the rescaled depth."""
@@ -135,7 +136,7 @@ def test_a_real_tiny_run_is_corrected_and_summary_says_so(tmp_path):
                     'water_depth = 6\n[base.numerics]\nmax_spinup_duration = "0.2 s"\naveraging_duration = "0.2 s"\n'
                     'sample_period = "0.05 s"\ncheckpoint_period = "0.1 s"\n'
                     '[execution]\nshields_tolerance = 0.01\n[[runs]]\nname = "t"\nshields = 0.3\n')
-    summary = run_campaign(path, tmp_path / "out", workers=1)
+    summary = execute_campaign(path, tmp_path / "out", workers=1)
     with open(tmp_path / "out" / "summary.csv", newline="") as handle:
         row = next(csv.DictReader(handle))
     first = float(row["shields_first"])

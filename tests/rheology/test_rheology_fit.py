@@ -8,7 +8,7 @@ import pytest
 from bedload.errors import InputError
 from bedload.laws.rheology import friction_coefficient, volume_fraction_bedload
 from bedload.rheology.commands import fit_command, parse_range
-from bedload.rheology.fit import RheologyPoints, collapse_metric, fit_points, write_fit
+from bedload.rheology.fitting import RheologyPoints, collapse_metric, fit_points, write_fit
 from rh_synthetic import synthetic_profiles, write_run
 
 TRUE = dict(mu_s=0.35, mu_2=0.97, I0=0.69, phi_max=0.61, b=0.31)

@@ -141,6 +141,7 @@ def test_answer_does_not_depend_on_the_iteration_path(case):
     assert a.shields == pytest.approx(b.shields, rel=1e-6)
 
 
+@pytest.mark.slow          # iterates the classical rheology to its refusal: ~12 s
 def test_classical_rheology_is_refused_with_the_reason(case):
     c = case.with_updates(channel={"water_depth": 9.0}, rheology={"preset": "classical"})
     with pytest.raises(ConvergenceError, match="phi_max/a"):

@@ -1,13 +1,23 @@
-"""The bodies of ``bedload campaign CAMPAIGN.toml --out DIR [--scheduler ADDRESS] [--workers N]
-[--device cpu|cuda]`` and ``bedload report DIR``. Both raise InputError (one line) for bad input before
-anything is written."""
+"""The public ``run_campaign`` (``bedload.run_campaign``: a campaign file or dict in, its summary as a
+Dataset out) and the body of ``bedload campaign CAMPAIGN.toml --out DIR [--scheduler ADDRESS]
+[--workers N] [--device cpu|cuda]``. Both raise InputError (one line) for bad input before anything is
+written."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any, Callable
 
+import numpy as np
+import xarray as xr
+
+from bedload.console import LogLike, check_log, line_sink
 from bedload.errors import InputError
+from bedload.io.atomic import write_text
+
+from .runner import check_directory, execute_campaign
+from .spec import load_campaign, parse_campaign
 
 
 def campaign_command(campaign_file: Path, out: Path, scheduler: str | None = None, workers: int | None = None,
@@ -17,9 +27,6 @@ def campaign_command(campaign_file: Path, out: Path, scheduler: str | None = Non
     """Validate, run the campaign, print one line per finished run through ``echo``; returns the summary.
 
     ``progress(done, total, row)`` is the per-run callback (the CLI drives a rich bar with it)."""
-    from .runner import run_campaign
-    from .spec import load_campaign
-
     campaign = load_campaign(campaign_file)          # InputError before anything is written
     if device is not None and device not in ("cpu", "cuda"):
         raise InputError(f"--device: must be cpu or cuda (got {device!r})")
@@ -44,30 +51,112 @@ def campaign_command(campaign_file: Path, out: Path, scheduler: str | None = Non
         if progress:
             progress(done, total, row)
 
-    summary = run_campaign(campaign_file, out, scheduler=scheduler, workers=workers, progress=on_run, device=device)
+    summary = execute_campaign(campaign_file, out, scheduler=scheduler, workers=workers, progress=on_run,
+                               device=device)
     if echo:
         echo(f"{summary.done} done, {summary.failed} failed, {summary.pending} pending "
              f"({summary.skipped} were already complete); summary: {summary.path}")
     return summary
 
 
-def report_command(campaign_dir: Path, echo: Callable[[str], None] | None = None) -> Path:
-    """Build ``DIR/report/index.html``; returns its path. The cost model is fitted here, on the campaign
-    side, written to ``DIR/cost.json`` and handed to the report."""
-    from bedload.plots.report import build_report
 
-    from .cost import write_campaign_cost
+SUMMARY_UNITS = {
+    "s_minus_one": ("1", "density ratio minus one rho_p/rho_f - 1"),
+    "diameter_mm": ("mm", "particle diameter"),
+    "restitution": ("1", "normal restitution coefficient"),
+    "friction": ("1", "contact friction coefficient"),
+    "seed": ("1", "random seed"),
+    "slope": ("rad", "channel slope"),
+    "cell_length": ("1", "cell length in particle diameters"),
+    "cell_width": ("1", "cell width in particle diameters"),
+    "mobile_layers": ("1", "mobile layers"),
+    "averaging_duration_set": ("s", "averaging duration asked for"),
+    "averaging_duration": ("s", "averaging duration done"),
+    "shields_target": ("1", "target Shields number"),
+    "shields": ("1", "Shields number max(R_xz) / ((rho_p - rho_f) g d)"),
+    "shields_stderr": ("1", "standard error of shields"),
+    "qs_star": ("1", "Einstein number Qs / (d sqrt((rho_p/rho_f - 1) g d))"),
+    "qs_star_stderr": ("1", "standard error of qs_star"),
+    "qs": ("m2/s", "volumetric transport rate per unit width"),
+    "qs_stderr": ("m2/s", "standard error of qs"),
+    "water_depth_d": ("1", "water depth above the nominal bed top in particle diameters"),
+    "ee_shields": ("1", "Shields number predicted by the Euler-Euler model"),
+    "ee_qs_star": ("1", "Einstein number predicted by the Euler-Euler model"),
+    "steady_state_reached": ("1", "1 if the steady state was detected before averaging"),
+    "particles": ("1", "particles in the run"),
+    "particle_steps": ("1", "particle time steps computed"),
+    "simulated_time_s": ("s", "simulated time"),
+    "wall_time_s": ("s", "wall time of the run"),
+    "sim_wall_time_s": ("s", "wall time of the coupled loop"),
+    "wall_seconds_per_simulated_second": ("1", "wall seconds per simulated second"),
+}
 
-    campaign_dir = Path(campaign_dir)
-    if not campaign_dir.is_dir():
-        raise InputError(f"report: campaign directory '{campaign_dir}' does not exist")
-    if not (campaign_dir / "summary.csv").is_file():
-        raise InputError(f"report: {campaign_dir} has no summary.csv (not written by `bedload campaign`)")
-    cost = write_campaign_cost(campaign_dir)
-    path = build_report(campaign_dir, echo=echo, cost=cost)
-    if echo:
-        echo(f"report: {path}")
-    return path
+
+def summary_dataset(summary) -> xr.Dataset:
+    """A campaign summary (:class:`bedload.campaign.CampaignSummary`) as a Dataset with dimension ``run``."""
+    names = [str(r["name"]) for r in summary.rows]
+    data = {}
+    for column in summary.columns:
+        if column == "name":
+            continue
+        values = [r.get(column) for r in summary.rows]
+        empty = [v is None or (isinstance(v, str) and v == "") for v in values]
+        numeric = all(e or isinstance(v, (int, float, np.integer, np.floating)) for e, v in zip(empty, values))
+        if numeric and (column in SUMMARY_UNITS or not all(empty)):
+            array = np.array([np.nan if v in (None, "") else float(v) for v in values])
+            units, long_name = SUMMARY_UNITS.get(column, ("1", column.replace("_", " ")))
+        else:
+            array = np.array(["" if v is None else str(v) for v in values])
+            units, long_name = "", column.replace("_", " ")
+        attrs = {"long_name": long_name}
+        if units:
+            attrs["units"] = units
+        data[column] = ("run", array, attrs)
+    return xr.Dataset(data, coords={"run": ("run", names, {"long_name": "run name"})},
+                      attrs={"summary": str(summary.path), "done": summary.done, "failed": summary.failed,
+                             "pending": summary.pending, "wall_time_s": float(summary.wall_time_s)})
 
 
-__all__ = ["campaign_command", "report_command"]
+def run_campaign(campaign: dict | str | os.PathLike, out: str | os.PathLike, *, workers: int | None = None,
+                 scheduler=None, device: str | None = None,
+                 progress: Callable[[int, int, dict], None] | None = None, log: LogLike = None) -> xr.Dataset:
+    """Run a campaign of coupled runs in parallel on Dask (what ``bedload campaign`` does) and return its
+    summary: one entry per run on dimension ``run`` (status, shields, qs_star with stderr, water_depth_d,
+    wall times, ...; numbers with units). Finished runs are not run again; running again resumes.
+
+    ``campaign``: a campaign file (docs/campaigns.md) or a dict with the same tables (written to
+    OUT/campaign.toml first; a relative ``base`` path is taken from the working directory).
+    ``workers``: local worker processes (default one per core); ``scheduler``: address of a running Dask
+    scheduler, a ``distributed.Client`` or a Cluster; ``device``: "cpu" or "cuda" (default the campaign's).
+    ``progress(done, total, row)`` after each finished run; ``log``: True or a callable for one line per run.
+    """
+    check_log(log)
+    out = Path(out)
+    if isinstance(campaign, dict):
+        import copy
+
+        import tomli_w
+
+        data = copy.deepcopy(campaign)
+        base = data.get("base")
+        if isinstance(base, str) and not Path(base).is_absolute():
+            data["base"] = str(Path(base).resolve())
+        parsed = parse_campaign(data, source="campaign", root=Path.cwd())   # InputError before writing
+        if out.exists() and not out.is_dir():
+            raise InputError(f"out: {out} exists and is not a directory")
+        check_directory(parsed, out)
+        try:
+            text = tomli_w.dumps(data)
+        except (TypeError, ValueError) as error:
+            raise InputError(f"campaign: cannot be written as TOML ({error})") from None
+        path = out / "campaign.toml"
+        out.mkdir(parents=True, exist_ok=True)
+        write_text(path, text)
+        campaign = path
+    echo = line_sink(log)
+    summary = campaign_command(Path(campaign), out, scheduler=scheduler, workers=workers, device=device,
+                               progress=progress, echo=echo)
+    return summary_dataset(summary)
+
+
+__all__ = ["run_campaign", "campaign_command", "summary_dataset", "SUMMARY_UNITS"]

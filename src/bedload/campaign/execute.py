@@ -215,6 +215,16 @@ def start_correction(spec: dict[str, Any], rdir: Path, row: dict[str, Any]) -> P
     return rdir / "input.toml"
 
 
+def simulate_run(case_file: Path | None, rdir: Path, device: str = "cpu", resume: bool = False):
+    """The coupled run of a campaign run in ``rdir`` (new from ``case_file``, or resumed), run to its end;
+    returns the :class:`~bedload.coupling.CoupledSimulation`."""
+    from bedload.coupling import CoupledSimulation
+
+    sim = CoupledSimulation(case_file, rdir, device=device, resume=resume, progress=False)
+    sim.run()
+    return sim
+
+
 def execute_run(spec: dict[str, Any], out_dir: str, device: str = "cpu", rtol: float = 0.005) -> dict[str, Any]:
     """Run (or resume, or skip when complete) one campaign run; returns its summary row. Never raises.
 
@@ -245,10 +255,8 @@ def _attempt(spec: dict[str, Any], out_dir: Path, rdir: Path, device: str, rtol:
         if (rdir / "correction.json").is_file() or (rdir / "profiles.nc").is_file():
             start_correction(spec, rdir, read_run_row(out_dir, spec))
         case_file = prepare_case(spec, rdir, rtol)
-        from bedload.coupling.run import run_case
-
         resume = (rdir / "checkpoint.npz").is_file() and (rdir / "case.toml").is_file()
-        sim, _ = run_case(None if resume else case_file, rdir, device=device, resume=resume)
+        sim = simulate_run(None if resume else case_file, rdir, device=device, resume=resume)
         if sim.phase != "done":
             raise RuntimeError(f"run stopped at t = {sim.time:.3f} s before the averaging was complete")
         status = {"status": STATUS_DONE}

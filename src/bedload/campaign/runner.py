@@ -131,7 +131,7 @@ def _row(spec: RunSpec, found: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
-def _check_directory(campaign: Campaign, out: Path) -> None:
+def check_directory(campaign: Campaign, out: Path) -> None:
     """Refuse an output directory that is a file or holds another campaign with different runs."""
     if out.exists() and not out.is_dir():
         raise InputError(f"--out: {out} exists and is not a directory")
@@ -216,7 +216,7 @@ def open_client(scheduler=None, workers: int | None = None, device: str = "cpu",
     raise InputError(f"--scheduler: expected an address such as tcp://host:8786 (got {scheduler!r})")
 
 
-def run_campaign(campaign_file, out_dir, scheduler=None, workers: int | None = None,
+def execute_campaign(campaign_file, out_dir, scheduler=None, workers: int | None = None,
                  progress: Callable[[int, int, dict[str, Any]], None] | None = None, device: str | None = None,
                  resources: dict[str, float] | None = None, retries: int = 2) -> CampaignSummary:
     """Run every incomplete run of a campaign in ``out_dir`` on Dask; returns the summary.
@@ -240,7 +240,7 @@ def run_campaign(campaign_file, out_dir, scheduler=None, workers: int | None = N
         raise InputError("--device cuda: no CUDA device visible on this machine (use --scheduler with GPU "
                          "workers, or --device cpu)")
     out = Path(out_dir)
-    _check_directory(campaign, out)
+    check_directory(campaign, out)
 
     out.mkdir(parents=True, exist_ok=True)
     write_text(out / "campaign.toml", Path(campaign_file).read_text())
@@ -316,4 +316,4 @@ def _execute(campaign, out, todo, rows, flush, scheduler, workers, device, resou
                 pass
 
 
-__all__ = ["run_campaign", "CampaignSummary", "write_summary", "read_summary", "summary_columns", "open_client"]
+__all__ = ["execute_campaign", "check_directory", "CampaignSummary", "write_summary", "read_summary", "summary_columns", "open_client"]

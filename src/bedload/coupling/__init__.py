@@ -1,1 +1,27 @@
-"""bedload.coupling"""
+"""bedload.coupling: the Euler-Lagrange model, DEM grains coupled both ways with the 1D fluid column.
+
+    run(case, out=None, device="cpu", ...)     -> RunResult (profiles, timeseries)   what `bedload run` does
+    CoupledSimulation(case, out=None, ...)     a run with operations on triggers; add your own
+    Operation, Periodic                        the operations and triggers (after HOOMD-blue)
+    RunResult                                  (profiles, timeseries) xarray Datasets
+
+See docs/coupling.md and docs/python-api.md. The simulation's modules (Warp kernels) are imported on first
+use, so ``import bedload.coupling`` stays fast.
+"""
+
+from bedload.coupling.schedule import Operation, Periodic
+
+_LAZY = {"run": "bedload.coupling.simulation", "CoupledSimulation": "bedload.coupling.simulation",
+         "RunResult": "bedload.coupling.outputs"}
+
+__all__ = ["run", "CoupledSimulation", "Operation", "Periodic", "RunResult"]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'bedload.coupling' has no attribute {name!r}")

@@ -92,6 +92,12 @@ class ProfileSampler(Operation):
         self.trigger = Periodic(every)
         self.averager = BlockAverager(max(1, int(round(n.block_duration / n.sample_period))))
 
+    def state(self) -> dict[str, np.ndarray]:
+        return self.averager.state()
+
+    def restore(self, state: dict[str, np.ndarray]) -> None:
+        self.averager = BlockAverager.from_state(state)
+
     def offset(self, period: int, steps_per_period: int) -> int:
         """DEM steps into fluid period ``period`` (1-based: the period being run) at which it samples."""
         return int((period * self.GOLDEN) % 1.0 * steps_per_period)
@@ -102,8 +108,8 @@ class ProfileSampler(Operation):
         last = sim.last
         grid = sim.grid
         centres = grid.centres
-        fluid = sim.fluid
-        z_faces = fluid.z_faces
+        column = sim.column
+        z_faces = column.z_faces
         pos, vel, radii = snap["positions"], snap["velocities"], snap["radii"]
         masses = sim.system_masses
         phi, v = snap["phi"], snap["v"]
@@ -119,7 +125,7 @@ class ProfileSampler(Operation):
             "phi": phi,
             "phi_v": phi[:, None] * v,                                   # for <v>^s and the mean-flow term
             "phi_vv": phi[:, None, None] * v[:, :, None] * v[:, None, :],
-            "vx_f": fluid.interpolate(centres),
+            "vx_f": column.interpolate(centres),
             "drag_density": last["drag_density"],
             "reynolds_stress": np.interp(centres, z_faces, last["reynolds_stress_faces"]),
             "viscous_stress": np.interp(centres, z_faces, last["viscous_stress_faces"]),
@@ -245,3 +251,16 @@ class Progress(Operation):
         s = sim.series
         self.callback(sim.time, sim.total_periods_estimate * sim.case.numerics.fluid_period,
                       s["qs_star"][-1], s["shields"][-1], sim.phase)
+
+
+def standard_operations(sim, directory: Path | None, progress=None) -> list[Operation]:
+    """The operations every run schedules, in firing order: time series, health check, steady state,
+    profile sampling, checkpoints, VTK snapshots (when ``output.vtk_period`` > 0 and the run has a
+    directory), log lines and, with a callback ``progress(t, t_end, qs_star, theta, phase)``, progress."""
+    operations = [TimeSeries(), HealthCheck(), SteadyState(sim), ProfileSampler(sim), Checkpointer(sim)]
+    if sim.case.output.vtk_period > 0 and directory is not None:
+        operations.append(VTKWriter(sim, Path(directory) / "vtk"))
+    operations.append(LogLine(sim))
+    if progress is not None:
+        operations.append(Progress(sim, progress))
+    return operations

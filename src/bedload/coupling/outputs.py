@@ -4,10 +4,15 @@ are global attributes."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import NamedTuple
+
 import numpy as np
 import xarray as xr
 
-import bedload
+from bedload.io.atomic import write_netcdf
+
+from bedload.version import __version__
 
 PROFILE_ATTRS = {
     "phi": ("1", "solid volume fraction"),
@@ -41,7 +46,7 @@ def _dims(name: str, value: np.ndarray) -> tuple[str, ...]:
 
 
 def global_attrs(sim, **extra) -> dict:
-    return {"case": sim.case.to_toml(), "bedload_version": bedload.__version__, "case_name": sim.case.name,
+    return {"case": sim.case.to_toml(), "bedload_version": __version__, "case_name": sim.case.name,
             "device": sim.device, **extra}
 
 
@@ -94,7 +99,7 @@ def profiles_dataset(sim, mean: dict, stderr: dict, samples: int) -> xr.Dataset:
         sample_period=n.sample_period, averaging_start=sim.averaging_start * n.fluid_period,
         averaging_duration=samples * n.sample_period, steady_state_reached=int(sim.steady_reached),
         wall_seconds_per_simulated_second=sim.wall_time / max(sim.time, 1e-12),
-        slice_thickness=sim.grid.dz, free_surface=sim.fluid.height, bed_top=sim.case.bed_top))
+        slice_thickness=sim.grid.dz, free_surface=sim.column.height, bed_top=sim.case.bed_top))
 
 
 def timeseries_dataset(sim) -> xr.Dataset:
@@ -106,3 +111,41 @@ def timeseries_dataset(sim) -> xr.Dataset:
     start = -1.0 if sim.averaging_start is None else sim.averaging_start * sim.case.numerics.fluid_period
     return xr.Dataset(data, coords=coords, attrs=global_attrs(sim, title="time series (Euler-Lagrange)",
                                                               averaging_start=start))
+
+
+class RunResult(NamedTuple):
+    """What a coupled run returns: ``profiles, timeseries = bedload.run(case)``.
+
+    ``profiles``: the time-averaged depth profiles (coordinate ``z`` in m from the domain bottom; phi,
+    vx_p, vx_f, stresses, qs, qs_star, shields and their ``*_stderr``; see docs/coupling.md), or None when
+    the run stopped (``until``) before its averaging was complete. ``timeseries``: qs (m2/s), qs_star and
+    shields (-) on ``time`` (s), one value per fluid period.
+    """
+
+    profiles: xr.Dataset | None
+    timeseries: xr.Dataset
+
+
+def averaged_profiles(sim) -> xr.Dataset | None:
+    """The time-averaged profiles of a finished run (its profile sampler's averages), else None."""
+    from bedload.coupling.operations import ProfileSampler
+
+    sampler = next((op for op in sim.operations if isinstance(op, ProfileSampler)), None)
+    if sim.phase != "done" or sampler is None:
+        return None
+    averager = sampler.averager
+    return profiles_dataset(sim, averager.mean(), averager.stderr(), averager.n_samples)
+
+
+def write_outputs(sim, directory: Path) -> dict[str, Path]:
+    """Write RUN/timeseries.nc always and RUN/profiles.nc when the averaging is complete (atomically);
+    log the result of a finished run. Returns the written files by name."""
+    directory = Path(directory)
+    written = {"timeseries": write_netcdf(timeseries_dataset(sim), directory / "timeseries.nc")}
+    profiles = averaged_profiles(sim)
+    if profiles is not None:
+        written["profiles"] = write_netcdf(profiles, directory / "profiles.nc")
+        sim.log(f"done: Qs* = {float(profiles.qs_star):.4g} +- {float(profiles.qs_star_stderr):.2g}, "
+                f"theta = {float(profiles.shields):.4g} +- {float(profiles.shields_stderr):.2g}, "
+                f"{sim.wall_time / max(sim.time, 1e-12):.2f} wall s per simulated s")
+    return written

@@ -13,27 +13,46 @@ up the fluid over the still bed to its steady state, then run coupled. Each flui
 The drag density handed to the fluid is the time average of what the grains felt, written implicitly as
 beta (u - v_eff) with v_eff = u_old - D / beta: the fluid loses exactly D at the velocity the grains saw, and
 the beta (u_new - u_old) remainder is the implicit stabilisation of a stiff coupling.
+
+A run with a directory (``bedload run CASE --out RUN``, :func:`run`, :class:`CoupledSimulation`) writes:
+
+RUN/case.toml        the resolved case
+RUN/log.txt          what happened, with time stamps of simulated time
+RUN/checkpoint.npz   the latest complete state (atomic); failed_checkpoint.npz after a failure
+RUN/timeseries.nc    Qs, Qs*, theta for every fluid period
+RUN/profiles.nc      the time-averaged profiles with standard errors (written only when complete)
+RUN/vtk/             particle snapshots when output.vtk_period > 0
 """
 
 from __future__ import annotations
 
 import math
+import os
+import tempfile
 import time
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
+import xarray as xr
 
-from bedload.case import Case
+from bedload.case import Case, as_case, load_case
 from bedload.coarse import SliceGrid
 from bedload.coarse.kernels import DeviceProfiles
+from bedload.console import LogLike, ProgressLike, RunBar, RunLog, check_log, check_progress, stderr_line, wants_bar
 from bedload.coupling.averaging import ProfileTransfer, hat_density, lump_into_fluid, particle_profiles
 from bedload.coupling.fluid_forces import FLUID_FORCE_KERNELS
-from bedload.coupling.schedule import Operation
+from bedload.coupling.operations import ProfileSampler, standard_operations
+from bedload.coupling.outputs import RunResult, averaged_profiles, timeseries_dataset, write_outputs
+from bedload.coupling.schedule import Operation, as_operation, resolve_trigger
 from bedload.errors import InputError
 from bedload.fluid import FluidColumn
+from bedload.io.atomic import write_text
+from bedload.io.checkpoint import load_state, save_state
 from bedload.laws.drag import drag_force, drag_speed_product, hindrance
 from bedload.laws.transport import einstein_number
-from bedload.warp_runtime import init_warp
+from bedload.units import check_seconds
+from bedload.warp_runtime import check_device, init_warp
 
 wp = init_warp()
 
@@ -77,54 +96,155 @@ def dem_params(case: Case):
 
 
 class CoupledSimulation:
-    """A coupled run of one case. Build with :meth:`create` (new bed) or :meth:`from_checkpoint`."""
+    """A coupled DEM-fluid (Euler-Lagrange) run of a case: the grains, the fluid column, the clock and the
+    operations scheduled on it (time series, steady-state detection, profile sampling, health check,
+    checkpoints, log, progress), to which you add your own on a trigger, as in HOOMD-blue::
 
-    def __init__(self, case: Case, system, fluid: FluidColumn, device: str = "cpu"):
+        sim = bedload.CoupledSimulation(case)                 # deposits the bed, spins up the fluid
+        sim.add(lambda s: print(s.time), every=0.5)           # a function of the simulation, every 0.5 s
+        profiles, timeseries = sim.run()                      # to the end of the averaging
+
+    ``case``: a Case, a case-file path or a dict (None to resume ``out``). ``out``: the run directory
+    (what ``bedload run --out`` writes: case.toml, log.txt, checkpoint.npz, timeseries.nc, profiles.nc);
+    None runs in a temporary directory, removed with the object, and writes no checkpoints.
+    ``device``: "cpu", "cuda" or "cuda:N". ``duration``: averaging duration after steady state (s),
+    overrides numerics.averaging_duration. ``resume``: continue the run in ``out`` from its checkpoint.
+    ``progress``: "auto" (a bar on stderr when it is a terminal, not in a notebook), True, False, or a
+    callable ``f(t, t_end, qs_star, theta, phase)`` called every 0.1 s of simulated time. ``log``: None or
+    False (the lines go to ``out/log.txt`` only), True (also to stderr) or a callable taking one line.
+
+    Operations fire after each fluid period whose number k (``sim.period``) their trigger accepts, in the
+    order they were added, after the standard ones; ``act(sim)`` receives this object. What they may read:
+    :attr:`time`, :attr:`period`, :attr:`phase`, :attr:`case`, :meth:`particles`, :meth:`fluid`,
+    :meth:`slices`, :attr:`series`. An operation's own state is checkpointed when it defines ``state()`` and
+    ``restore()`` (:class:`bedload.coupling.Operation`).
+
+    Tests and benchmarks build a simulation without a run directory or standard operations with
+    :meth:`create` (a new bed), :meth:`from_parts` or :meth:`from_state`.
+    """
+
+    def __init__(self, case: Case | dict | str | os.PathLike | None = None, out: str | os.PathLike | None = None,
+                 *, device: str = "cpu", duration: float | None = None, resume: bool = False,
+                 progress: ProgressLike = "auto", log: LogLike = None):
+        check_progress(progress)
+        check_log(log)
+        self._progress_option, self._log_option, self._bar = progress, log, None
+        duration = check_seconds("duration", duration)
+        if resume and out is None:
+            raise InputError("resume: give the run directory to resume (out=...)")
+        if case is None and not resume:
+            raise InputError("case: a case is needed (a Case, a case-file path or a dict), or resume=True")
+        case = None if case is None else as_case(case)
+        device = check_device(device)
+        tmp = None
+        if out is None:
+            tmp = tempfile.TemporaryDirectory(prefix="bedload-run-")
+            directory = Path(tmp.name) / "run"
+        else:
+            directory = Path(out)
+        echo = self._echo if log else None
+        checkpoint = directory / "checkpoint.npz"
+        if resume:
+            case = _case_to_resume(case, directory)
+            run_log = RunLog(directory / "log.txt", echo)
+            self._restore(case, load_state(checkpoint), device)
+            run_log(f"resumed at t = {self.time:.2f} s from {checkpoint}")
+        else:
+            if duration is not None:
+                case = case.with_updates(numerics={"averaging_duration": duration})
+            _check_new_run_directory(directory)
+            directory.mkdir(parents=True, exist_ok=True)
+            write_text(directory / "case.toml", case.to_toml())
+            run_log = RunLog(directory / "log.txt", echo)
+            run_log(f"case {case.name} on {device}: {case.description}")
+            system, column = _deposit(case, device, run_log)
+            self._attach(case, system, column, device)
+            self.spin_up_fluid(run_log)
+        self.log = run_log
+        self._tmp = tmp
+        self._directory = directory
+        self.checkpoint_path = None if tmp is not None else checkpoint
+        for operation in standard_operations(self, directory, progress=self._on_progress):
+            self.add(operation)
+
+    # --- construction without a run directory (tests, benchmarks) ------------------------------------
+    def _attach(self, case: Case, system, column: FluidColumn, device: str = "cpu") -> None:
+        """Set up the coupling of ``system`` (the DEM grains) and ``column`` (the fluid) for ``case``."""
         self.case = case
         self.system = system
-        self.fluid = fluid
+        self.column = column
         self.device = device
         d = case.d
         lx, ly = case.cell_size
-        self.grid = SliceGrid.from_bounds(0.0, fluid.height, case.numerics.slice_thickness * d, lx, ly)
-        self.transfer = ProfileTransfer(self.grid, fluid.z)
+        self.grid = SliceGrid.from_bounds(0.0, column.height, case.numerics.slice_thickness * d, lx, ly)
+        self.transfer = ProfileTransfer(self.grid, column.z)
         self.profiles = DeviceProfiles(self.grid, device)  # phi, <v>^s and the stresses on the slices
         self.period = 0                          # completed fluid periods
         self.phase = "spinup"
         self.averaging_start = None              # period at which averaging began
         self.steady_reached = False
         self.averaging_periods = int(round(case.numerics.averaging_duration / case.numerics.fluid_period))
-        self.operations: list[Operation] = []
+        self._schedule: list[tuple[Callable[[int], bool], Operation]] = []
         self.series: dict[str, list[float]] = {"time": [], "qs": [], "qs_star": [], "shields": []}
         self.last: dict[str, np.ndarray] = {}    # profiles of the last fluid update (slices)
         dt_f = case.numerics.fluid_period
         self.steps_per_period = max(1, int(math.ceil(dt_f / system.params.time_step - 1e-9)))
         self.wall_time = 0.0
+        # where the run writes and what it shows: set by __init__ for a run; none for from_parts/create
+        for name, default in (("log", _quiet), ("checkpoint_path", None), ("_tmp", None), ("_directory", None),
+                              ("_progress_option", False), ("_log_option", None), ("_bar", None),
+                              ("_saved_operation_states", {})):
+            self.__dict__.setdefault(name, default)
+        self._files: dict[str, Path] = {}
         self._setup_fluid_forces()
 
-    # --- construction --------------------------------------------------------------------------------
     @classmethod
-    def create(cls, case: Case, device: str = "cpu", log=print) -> "CoupledSimulation":
-        """Deposit the bed, spin up the fluid over it and return a simulation ready to run."""
-        from bedload.dem import build_bed
+    def from_parts(cls, case: Case, system, column: FluidColumn, device: str = "cpu") -> "CoupledSimulation":
+        """A simulation of ``system`` in ``column`` as they are: no run directory, no operations scheduled."""
+        sim = cls.__new__(cls)
+        sim._attach(case, system, column, device)
+        return sim
 
-        params = dem_params(case)
-        n_mobile = case.derived().mobile_particles
-        friction = case.numerics.deposition_friction
-        log(f"building the bed: {n_mobile} mobile grains rained onto a rough bottom (seed {case.numerics.seed}, "
-            f"friction {friction:g} while depositing)")
-        started = time.perf_counter()
-        info = build_bed(params, n_mobile, seed=case.numerics.seed, device=device, friction=friction)
-        system = info.system
-        log(f"bed deposited in {time.perf_counter() - started:.1f} s: packing {info.packing_fraction:.3f}, "
-            f"bed top {info.bed_top / case.d:.2f} d")
-        fluid = FluidColumn.from_case(case)
-        if fluid.height <= info.bed_top + case.d:
-            raise InputError(f"channel.water_depth: the free surface ({fluid.height:.4g} m) must lie above the "
-                             f"deposited bed ({info.bed_top:.4g} m)")
-        sim = cls(case, system, fluid, device)
+    @classmethod
+    def create(cls, case: Case, device: str = "cpu", log: Callable[[str], None] = print) -> "CoupledSimulation":
+        """Deposit the bed, spin up the fluid over it and return a simulation ready to run (no run
+        directory, no operations scheduled; ``log`` receives the lines of the build)."""
+        system, column = _deposit(case, device, log)
+        sim = cls.from_parts(case, system, column, device)
+        sim.log = log
         sim.spin_up_fluid(log)
         return sim
+
+    @classmethod
+    def from_state(cls, case: Case, state: dict[str, np.ndarray], device: str = "cpu") -> "CoupledSimulation":
+        """Rebuild a simulation from :meth:`state` (no run directory; operations added afterwards get their
+        saved state back)."""
+        sim = cls.__new__(cls)
+        sim._restore(case, state, device)
+        return sim
+
+    def _restore(self, case: Case, state: dict[str, np.ndarray], device: str) -> None:
+        from bedload.dem import ParticleSystem
+
+        if str(state["case/toml"]) != case.to_toml():
+            raise InputError("resume: the case differs from the one the checkpoint was written with")
+        dem_state = {k.removeprefix("dem/"): v for k, v in state.items() if k.startswith("dem/")}
+        system = ParticleSystem.from_state(dem_params(case), dem_state, device=device)
+        column = FluidColumn.from_case(case)
+        column.u = state["fluid/u"].copy()
+        self._phi_nodes = state["fluid/phi_nodes"].copy()
+        self._saved_operation_states = _operation_states(state)
+        self._attach(case, system, column, device)
+        self.period = int(state["clock/period"])
+        self.phase = PHASES[int(state["clock/phase"])]
+        start = int(state["clock/averaging_start"])
+        self.averaging_start = None if start < 0 else start
+        self.steady_reached = bool(state["clock/steady_reached"])
+        self.wall_time = float(state["clock/wall_time"])
+        self.series = {k.removeprefix("series/"): list(v) for k, v in state.items() if k.startswith("series/")}
+        self.last = {k.removeprefix("last/"): np.array(v) for k, v in state.items() if k.startswith("last/")}
+        if self.last:  # a checkpoint is written right after a fluid update: its grains are the DEM state's
+            self.last.update(zip(GRAIN_COPIES, self._particle_arrays()))
 
     def spin_up_fluid(self, log=print) -> None:
         """Steady fluid over the still bed: Picard on the grain drag coefficients (v = 0), with the grains'
@@ -132,26 +252,26 @@ class CoupledSimulation:
         pos, vel, radii = self._particle_arrays()
         f = self.case.fluid
         law = self.case.drag_law
-        z = self.fluid.z
+        z = self.column.z
         _, prof = particle_profiles(self.grid, pos[:, 2], radii, vel)
         phi = np.minimum(self.transfer.average(prof["phi"]), PHI_CAP)
         self._phi_nodes = phi
         k = None
         for _ in range(60):
-            u_p = self.fluid.interpolate(pos[:, 2])
-            factor = self.fluid.interpolate(pos[:, 2], self.hindrance_nodes(phi))
+            u_p = self.column.interpolate(pos[:, 2])
+            factor = self.column.interpolate(pos[:, 2], self.hindrance_nodes(phi))
             k_new = 0.5 * f.density * math.pi * self.case.d**2 / 4 * drag_speed_product(
                 np.abs(u_p), self.case.d, f.viscosity, law=law, hindrance_factor=factor)
             k = k_new if k is None else 0.5 * (k + k_new)     # under-relaxed: the plain iteration oscillates
             beta = hat_density(z, pos[:, 2], k, self.grid.area)
-            u_before = self.fluid.u.copy()
-            self.fluid.steady(phi=phi, beta=beta, vp=0.0)
-            change = np.max(np.abs(self.fluid.u - u_before)) / max(np.max(np.abs(self.fluid.u)), 1e-12)
+            u_before = self.column.u.copy()
+            self.column.steady(phi=phi, beta=beta, vp=0.0)
+            change = np.max(np.abs(self.column.u - u_before)) / max(np.max(np.abs(self.column.u)), 1e-12)
             if change < 1e-6:
                 break
         self._upload_fluid()
-        theta = self.fluid.shields_number(self.case.particles.density, self.case.d, phi)
-        log(f"fluid spun up over the still bed: surface velocity {self.fluid.u[-1]:.3f} m/s, "
+        theta = self.column.shields_number(self.case.particles.density, self.case.d, phi)
+        log(f"fluid spun up over the still bed: surface velocity {self.column.u[-1]:.3f} m/s, "
             f"Shields number {theta:.3f}")
 
     # --- fluid forces on the grains -----------------------------------------------------------------
@@ -160,18 +280,18 @@ class CoupledSimulation:
         self._real = wp.float64 if s.params.dtype == "float64" else wp.float32
         self._kernels = FLUID_FORCE_KERNELS[s.params.dtype]
         n = s.n
-        self._node_drag = wp.zeros(self.fluid.z.size, dtype=self._real, device=self.device)
-        self._node_coefficient = wp.zeros(self.fluid.z.size, dtype=self._real, device=self.device)
+        self._node_drag = wp.zeros(self.column.z.size, dtype=self._real, device=self.device)
+        self._node_coefficient = wp.zeros(self.column.z.size, dtype=self._real, device=self.device)
         self._steps_accumulated = 0
-        self._phi_nodes = getattr(self, "_phi_nodes", np.zeros(self.fluid.z.size))
-        self._u_dev = wp.array(self.fluid.u, dtype=self._real, device=self.device)
+        self._phi_nodes = getattr(self, "_phi_nodes", np.zeros(self.column.z.size))
+        self._u_dev = wp.array(self.column.u, dtype=self._real, device=self.device)
         self._hindrance_dev = wp.array(self.hindrance_nodes(), dtype=self._real, device=self.device)
         f = self.case.fluid
         law = self.case.drag_law
         d = self.case.d
         g_cos = -self.case.gravity_vector[2]
         real = self._real
-        z = self.fluid.z
+        z = self.column.z
         dz = float(z[1] - z[0])
         if not np.allclose(np.diff(z), dz, rtol=1e-9):
             raise InputError("fluid grid: the coupled model needs uniform fluid cells")
@@ -185,7 +305,7 @@ class CoupledSimulation:
         s.add_force_hook(hook)
 
     def _upload_fluid(self):
-        self._u_dev.assign(wp.array(self.fluid.u, dtype=self._real, device=self.device))
+        self._u_dev.assign(wp.array(self.column.u, dtype=self._real, device=self.device))
         self._hindrance_dev.assign(wp.array(self.hindrance_nodes(), dtype=self._real, device=self.device))
 
     def hindrance_nodes(self, phi_nodes: np.ndarray | None = None) -> np.ndarray:
@@ -199,7 +319,7 @@ class CoupledSimulation:
         density (N/m^3) and the coupling coefficient beta (kg m^-3 s^-1), both per unit volume of the node's
         control volume, so that sum_j D_j w_j A is the mean streamwise drag the grains felt (N)."""
         steps = max(self._steps_accumulated, 1)
-        z, area = self.fluid.z, self.grid.area
+        z, area = self.column.z, self.grid.area
         drag = lump_into_fluid(self._node_drag.numpy().astype(float) / steps, z, area)
         beta = lump_into_fluid(self._node_coefficient.numpy().astype(float) / steps, z, area)
         self._node_drag.zero_()
@@ -231,14 +351,14 @@ class CoupledSimulation:
         drag_nodes, beta = self.take_drag_averages()
         phi_slices, v_slices = self.profiles.solid_profiles(pos, radii, vel)
         phi = np.minimum(self.transfer.average(phi_slices), PHI_CAP)
-        u_old = self.fluid.u
+        u_old = self.column.u
         v_eff = np.where(beta > 0, u_old - drag_nodes / np.where(beta > 0, beta, 1.0), 0.0)
-        state = self.fluid.step(self.case.numerics.fluid_period, phi=phi, beta=beta, vp=v_eff)
+        state = self.column.step(self.case.numerics.fluid_period, phi=phi, beta=beta, vp=v_eff)
         self._phi_nodes = phi
         self._upload_fluid()
         self.last = {"positions": pos, "velocities": vel, "radii": radii,
                      "phi": phi_slices, "vx_p": v_slices[:, 0],
-                     "drag_density": np.interp(self.grid.centres, self.fluid.z, drag_nodes),
+                     "drag_density": np.interp(self.grid.centres, self.column.z, drag_nodes),
                      "drag_density_nodes": drag_nodes, "beta_nodes": beta,
                      "reynolds_stress_faces": state.reynolds_stress, "viscous_stress_faces": state.viscous_stress,
                      "phi_nodes": phi}
@@ -249,7 +369,7 @@ class CoupledSimulation:
         pos, vel, radii = self._particle_arrays()
         phi, v = self.profiles.solid_profiles(pos, radii, vel)
         return {"positions": pos, "velocities": vel, "radii": radii, "phi": phi, "v": v,
-                "fluid_felt": (self.fluid.u.copy(), self._phi_nodes.copy())}
+                "fluid_felt": (self.column.u.copy(), self._phi_nodes.copy())}
 
     def external_forces(self, positions, velocities, masses, fluid_felt) -> np.ndarray:
         """Gravity + buoyancy + drag (N, shape (M, 3)) on grains in the fluid profile ``fluid_felt`` (u and phi
@@ -258,8 +378,8 @@ class CoupledSimulation:
         f = self.case.fluid
         z = positions[:, 2]
         u_felt, phi_felt = fluid_felt
-        u = self.fluid.interpolate(z, u_felt)
-        factor = self.fluid.interpolate(z, self.hindrance_nodes(phi_felt))
+        u = self.column.interpolate(z, u_felt)
+        factor = self.column.interpolate(z, self.hindrance_nodes(phi_felt))
         slip = np.column_stack((u, np.zeros_like(u), np.zeros_like(u))) - velocities
         forces = drag_force(slip, self.case.d, f.density, f.viscosity, law=self.case.drag_law,
                             hindrance_factor=factor)
@@ -273,22 +393,47 @@ class CoupledSimulation:
         p, f = self.case.particles, self.case.fluid
         return float(np.max(r) / ((p.density - f.density) * 9.81 * p.diameter))
 
-    # --- running -----------------------------------------------------------------------------------------
+    # --- scheduling and running ------------------------------------------------------------------------
+    @property
+    def operations(self) -> list[Operation]:
+        """Every scheduled operation, in firing order (a plain function appears as a FunctionOperation)."""
+        return [operation for _, operation in self._schedule]
+
+    def add(self, operation, every: float | None = None, trigger=None):
+        """Schedule ``operation``: an :class:`~bedload.coupling.Operation` (its ``act(sim)`` gets this object)
+        or a plain function ``f(sim)``. When it fires: ``every`` simulated seconds (rounded to whole fluid
+        periods, at least one), or ``trigger`` (a :class:`Periodic` in fluid periods), or the operation's own
+        ``every`` or ``trigger`` attribute; default every fluid period. A resumed run gives the operation its
+        checkpointed state (:meth:`Operation.state`). Returns ``operation``."""
+        scheduled = as_operation(operation)
+        when = resolve_trigger(scheduled, every, trigger, self.fluid_period)
+        self._schedule.append((when, scheduled))
+        saved = self._saved_operation_states.pop(self._checkpoint_name(scheduled), None)
+        if saved is not None:
+            scheduled.restore(saved)
+        return operation
+
+    def _checkpoint_name(self, operation) -> str:
+        """``operation.checkpoint_name``, else its class name, with ``#n`` for the n-th of a class (n > 1)."""
+        def base(op):
+            return getattr(op, "checkpoint_name", None) or type(op).__name__
+
+        name = base(operation)
+        same = [op for op in self.operations if base(op) == name]
+        index = next((k for k, op in enumerate(same) if op is operation), len(same))
+        return name if index == 0 else f"{name}#{index + 1}"
+
     def _run_period(self) -> None:
         """The DEM steps of one fluid period, stopping where intra-period operations sample the grains."""
         upcoming = self.period + 1
-        stops = sorted(((op.offset(upcoming, self.steps_per_period), i) for i, op in enumerate(self.operations)
-                        if getattr(op, "intra_period", False) and op.trigger(upcoming)))
+        stops = sorted(((op.offset(upcoming, self.steps_per_period), i) for i, (when, op) in enumerate(self._schedule)
+                        if getattr(op, "intra_period", False) and when(upcoming)))
         done = 0
         for offset, index in stops:
             self.system.run(offset - done)
             done = offset
-            self.operations[index].sample_now(self)
+            self._schedule[index][1].sample_now(self)
         self.system.run(self.steps_per_period - done)
-
-    def add(self, operation: Operation) -> Operation:
-        self.operations.append(operation)
-        return operation
 
     @property
     def total_periods_estimate(self) -> int:
@@ -298,8 +443,9 @@ class CoupledSimulation:
             return self.averaging_start + self.averaging_periods
         return int(round(n.max_spinup_duration / n.fluid_period)) + self.averaging_periods
 
-    def run(self, until: float | None = None) -> None:
-        """Run until the averaging is complete, or until the simulated time ``until`` (s)."""
+    def advance(self, until: float | None = None) -> None:
+        """The coupled loop: fluid periods, each followed by the operations its number fires, until the
+        averaging is complete or the simulated time ``until`` (s). Writes no output files (:meth:`run` does)."""
         stop_period = None if until is None else int(round(until / self.case.numerics.fluid_period))
         try:
             while self.phase != "done" and (stop_period is None or self.period < stop_period):
@@ -308,22 +454,147 @@ class CoupledSimulation:
                 self._steps_accumulated += self.steps_per_period
                 self.period += 1
                 self.fluid_update()
-                for op in self.operations:
-                    if op.trigger(self.period):
-                        op.act(self)
+                for when, operation in self._schedule:
+                    if when(self.period):
+                        operation.act(self)
                 self.wall_time += time.perf_counter() - started
         finally:
-            for op in self.operations:
-                op.finish(self)
+            for _, operation in self._schedule:
+                operation.finish(self)
+
+    def run(self, until: float | None = None) -> RunResult:
+        """Run until the averaging is complete, or until the simulated time ``until`` (s); write the time
+        series (and the profiles when complete) to the run directory and return them (:class:`RunResult`).
+        Call again to continue. Raises :class:`bedload.errors.SimulationError` on NaN or excessive overlap
+        (the state is saved to failed_checkpoint.npz first when the run has a directory)."""
+        until = check_seconds("until", until, low_open=False)
+        bar = RunBar() if wants_bar(self._progress_option) else None
+        try:
+            if bar is not None:
+                bar.__enter__()
+                self._bar = bar
+            try:
+                self.advance(until)
+            finally:
+                if self._directory is not None:
+                    self._files = write_outputs(self, self._directory)
+        finally:
+            self._bar = None
+            if bar is not None:
+                bar.__exit__(None, None, None)
+        return self.results()
+
+    def results(self) -> RunResult:
+        """(profiles, timeseries) as written by the last :meth:`run` (profiles None until complete)."""
+        if self._directory is None:
+            return RunResult(averaged_profiles(self), timeseries_dataset(self))
+        path = self._directory / "timeseries.nc"
+        timeseries = xr.load_dataset(path, engine="h5netcdf") if path.is_file() else timeseries_dataset(self)
+        path = self._directory / "profiles.nc"
+        profiles = xr.load_dataset(path, engine="h5netcdf") if self.phase == "done" and path.is_file() else None
+        return RunResult(profiles, timeseries)
+
+    def _echo(self, line: str) -> None:
+        if callable(self._log_option):
+            self._log_option(line)
+        elif getattr(self, "_bar", None) is not None:
+            self._bar.print(line)
+        else:
+            stderr_line(line)
+
+    def _on_progress(self, t, t_end, qs_star, theta, phase) -> None:
+        if self._bar is not None:
+            self._bar.update(t, t_end, qs_star, theta, phase)
+        elif callable(self._progress_option):
+            self._progress_option(t, t_end, qs_star, theta, phase)
+
+    # --- what operations read --------------------------------------------------------------------------
+    @property
+    def directory(self) -> Path | None:
+        """The run directory (None for a run in a temporary directory or without one)."""
+        return None if self._tmp is not None else self._directory
+
+    @property
+    def fluid_period(self) -> float:
+        """Fluid time step and coupling period dt_f (s)."""
+        return float(self.case.numerics.fluid_period)
+
+    def particles(self) -> xr.Dataset:
+        """The grains now: ``position`` (m; x streamwise, y spanwise, z wall-normal from the domain bottom)
+        and ``velocity`` (m/s) on (particle, component), ``radius`` (m), ``fixed`` (the rough bottom)."""
+        pos, vel, radii = self._particle_arrays()
+        comp = ("component", ["x", "y", "z"], {"long_name": "vector component (x streamwise, z wall-normal)"})
+        return xr.Dataset(
+            {"position": (("particle", "component"), pos, {"units": "m", "long_name": "particle centre"}),
+             "velocity": (("particle", "component"), vel, {"units": "m/s", "long_name": "particle velocity"}),
+             "radius": ("particle", radii, {"units": "m", "long_name": "particle radius"}),
+             "fixed": ("particle", self.system_fixed, {"units": "1", "long_name": "fixed rough-bottom particle"})},
+            coords={"particle": ("particle", np.arange(pos.shape[0]), {"long_name": "particle index"}),
+                    "component": comp},
+            attrs={"time": self.time, "time_units": "s"})
+
+    def fluid(self) -> xr.Dataset:
+        """The fluid column now: ``vx_f`` (m/s) and the ``phi`` it feels (-) on its nodes ``z`` (m)."""
+        column = self.column
+        phi = self.last.get("phi_nodes") if self.last else None
+        if phi is None:
+            phi = getattr(self, "_phi_nodes", np.zeros(column.z.size))
+        return xr.Dataset(
+            {"vx_f": ("z", np.asarray(column.u, dtype=float).copy(), {"units": "m/s", "long_name": "fluid velocity"}),
+             "phi": ("z", np.asarray(phi, dtype=float).copy(), {"units": "1", "long_name": "solid volume "
+                                                                "fraction seen by the fluid"})},
+            coords={"z": ("z", np.asarray(column.z, dtype=float), {"units": "m", "long_name": "height above the "
+                                                                   "domain bottom"})},
+            attrs={"time": self.time, "time_units": "s"})
+
+    def slices(self) -> xr.Dataset:
+        """Instantaneous slice averages of the last coupling: ``phi`` (-) and the solid velocity ``vx_p``
+        (m/s) on the averaging slices ``z`` (m, thickness numerics.slice_thickness d)."""
+        if not self.last:
+            self.fluid_update()
+        return xr.Dataset(
+            {"phi": ("z", np.asarray(self.last["phi"], dtype=float).copy(), {"units": "1", "long_name":
+                                                                               "solid volume fraction"}),
+             "vx_p": ("z", np.asarray(self.last["vx_p"], dtype=float).copy(), {"units": "m/s", "long_name":
+                                                                                "solid streamwise velocity"})},
+            coords={"z": ("z", np.asarray(self.grid.centres, dtype=float), {"units": "m", "long_name":
+                                                                            "slice centre height"})},
+            attrs={"time": self.time, "time_units": "s"})
+
+    @property
+    def files(self) -> dict[str, Path]:
+        """The files of the run directory (case, log, checkpoint, timeseries, profiles: those that exist)."""
+        if self._directory is None:
+            return {}
+        names = {"case": "case.toml", "log": "log.txt", "checkpoint": "checkpoint.npz",
+                 "timeseries": "timeseries.nc", "profiles": "profiles.nc"}
+        found = {k: self._directory / v for k, v in names.items() if (self._directory / v).is_file()}
+        if (self._directory / "vtk").is_dir():
+            found["vtk"] = self._directory / "vtk"
+        return found
+
+    def close(self) -> None:
+        """Remove the temporary run directory (a run with ``out=None``); results already returned stay valid.
+        Also done when the object is garbage-collected, or at the end of a ``with`` block."""
+        if self._tmp is not None:
+            self._tmp.cleanup()
+
+    def __enter__(self) -> "CoupledSimulation":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        where = "temporary directory" if self._tmp is not None else str(self._directory)
+        return (f"<bedload.CoupledSimulation {self.case.name!r}: {self.system.n} particles, t = {self.time:.2f} s, "
+                f"phase {self.phase}, {len(self._schedule)} operations, {where}>")
 
     # --- checkpoints -----------------------------------------------------------------------------------
-    checkpoint_path: Path | None = None
-    log = staticmethod(print)
-
     def state(self) -> dict[str, np.ndarray]:
         """Everything needed to continue bit for bit (numpy arrays, keys prefixed by part)."""
         out = {f"dem/{k}": np.asarray(v) for k, v in self.system.state().items()}
-        out["fluid/u"] = self.fluid.u.copy()
+        out["fluid/u"] = self.column.u.copy()
         out["fluid/phi_nodes"] = self._phi_nodes.copy()
         out["clock/period"] = np.array(self.period)
         out["clock/phase"] = np.array(PHASES.index(self.phase))
@@ -335,10 +606,11 @@ class CoupledSimulation:
         for key, value in self.last.items():  # what the operations read of the last fluid update
             if key not in GRAIN_COPIES:           # (the grains themselves are in the DEM state)
                 out[f"last/{key}"] = np.asarray(value)
-        for op in self.operations:
-            averager = getattr(op, "averager", None)
-            if averager is not None:
-                out.update({f"avg/{k}": np.asarray(v) for k, v in averager.state().items()})
+        for _, operation in self._schedule:
+            kept = operation.state()
+            if kept:
+                name = self._checkpoint_name(operation)
+                out.update({f"ops/{name}/{k}": np.asarray(v) for k, v in kept.items()})
         out["case/toml"] = np.array(self.case.to_toml())
         return out
 
@@ -346,52 +618,8 @@ class CoupledSimulation:
         """Write :meth:`state` atomically to the run's checkpoint file (``failed=True``: a separate file)."""
         if self.checkpoint_path is None:
             return None
-        from bedload.io.checkpoint import save_state
-
         path = self.checkpoint_path.with_name("failed_" + self.checkpoint_path.name) if failed else self.checkpoint_path
         return save_state(path, self.state())
-
-    @classmethod
-    def from_state(cls, case: Case, state: dict[str, np.ndarray], device: str = "cpu") -> "CoupledSimulation":
-        """Rebuild a simulation from :meth:`state` (operations are added by the caller, then
-        :meth:`restore_operations`)."""
-        from bedload.dem import ParticleSystem
-
-        if str(state["case/toml"]) != case.to_toml():
-            raise InputError("resume: the case differs from the one the checkpoint was written with")
-        dem_state = {k.removeprefix("dem/"): v for k, v in state.items() if k.startswith("dem/")}
-        system = ParticleSystem.from_state(dem_params(case), dem_state, device=device)
-        fluid = FluidColumn.from_case(case)
-        fluid.u = state["fluid/u"].copy()
-        sim = cls.__new__(cls)
-        sim._phi_nodes = state["fluid/phi_nodes"].copy()
-        cls.__init__(sim, case, system, fluid, device)
-        sim.period = int(state["clock/period"])
-        sim.phase = PHASES[int(state["clock/phase"])]
-        start = int(state["clock/averaging_start"])
-        sim.averaging_start = None if start < 0 else start
-        sim.steady_reached = bool(state["clock/steady_reached"])
-        sim.wall_time = float(state["clock/wall_time"])
-        sim.series = {k.removeprefix("series/"): list(v) for k, v in state.items() if k.startswith("series/")}
-        sim.last = {k.removeprefix("last/"): np.array(v) for k, v in state.items() if k.startswith("last/")}
-        if sim.last:  # a checkpoint is written right after a fluid update: its grains are the DEM state's
-            sim.last.update(zip(GRAIN_COPIES, sim._particle_arrays()))
-        sim._restored = state
-        return sim
-
-    def restore_operations(self) -> None:
-        """Give the operations added after :meth:`from_state` their saved state (the profile averager)."""
-        state = getattr(self, "_restored", None)
-        if not state:
-            return
-        avg = {k.removeprefix("avg/"): v for k, v in state.items() if k.startswith("avg/")}
-        if avg:
-            from bedload.coarse import BlockAverager
-
-            for op in self.operations:
-                if getattr(op, "averager", None) is not None:
-                    op.averager = BlockAverager.from_state(avg)
-        self._restored = None
 
     # --- per-grain constants ---------------------------------------------------------------------------
     @property
@@ -401,3 +629,76 @@ class CoupledSimulation:
     @property
     def system_fixed(self) -> np.ndarray:
         return self.system.fixed.numpy().astype(bool)
+
+
+def run(case: Case | dict | str | os.PathLike | None, out: str | os.PathLike | None = None, device: str = "cpu",
+        duration: float | None = None, *, until: float | None = None, resume: bool = False,
+        progress: ProgressLike = "auto", log: LogLike = None) -> RunResult:
+    """Run the coupled DEM-fluid simulation of ``case`` (bed deposition, fluid spin-up, coupled run to the
+    steady state, time averaging) and return ``(profiles, timeseries)`` as xarray Datasets with units.
+
+    Same as ``bedload run CASE --out OUT``; the arguments are those of :class:`CoupledSimulation`
+    (``out=None``: a temporary directory, nothing kept on disk; ``duration``: averaging duration in s;
+    ``until``: stop at this simulated time in s, profiles None if the averaging is not complete).
+    """
+    with CoupledSimulation(case, out, device=device, duration=duration, resume=resume, progress=progress,
+                           log=log) as sim:
+        return sim.run(until=until)
+
+
+def _quiet(line: str) -> None:
+    """The log of a simulation built without a run directory: lines go nowhere."""
+
+
+def _operation_states(state: dict[str, np.ndarray]) -> dict[str, dict[str, np.ndarray]]:
+    """The operations' states in a checkpoint, by checkpoint name (``ops/NAME/KEY``). Checkpoints written
+    before operations kept their own state hold the profile averager under ``avg/``."""
+    found: dict[str, dict[str, np.ndarray]] = {}
+    for key, value in state.items():
+        if key.startswith("ops/"):
+            name, _, field = key.removeprefix("ops/").partition("/")
+            found.setdefault(name, {})[field] = value
+        elif key.startswith("avg/"):
+            found.setdefault(ProfileSampler.__name__, {})[key.removeprefix("avg/")] = value
+    return found
+
+
+def _deposit(case: Case, device: str, log: Callable[[str], None]):
+    """The bed of ``case`` (fixed rough bottom + rain deposition) and its fluid column."""
+    from bedload.dem import build_bed
+
+    params = dem_params(case)
+    n_mobile = case.derived().mobile_particles
+    friction = case.numerics.deposition_friction
+    log(f"building the bed: {n_mobile} mobile grains rained onto a rough bottom (seed {case.numerics.seed}, "
+        f"friction {friction:g} while depositing)")
+    started = time.perf_counter()
+    info = build_bed(params, n_mobile, seed=case.numerics.seed, device=device, friction=friction)
+    log(f"bed deposited in {time.perf_counter() - started:.1f} s: packing {info.packing_fraction:.3f}, "
+        f"bed top {info.bed_top / case.d:.2f} d")
+    column = FluidColumn.from_case(case)
+    if column.height <= info.bed_top + case.d:
+        raise InputError(f"channel.water_depth: the free surface ({column.height:.4g} m) must lie above the "
+                         f"deposited bed ({info.bed_top:.4g} m)")
+    return info.system, column
+
+
+def _check_new_run_directory(directory: Path) -> None:
+    """A new run needs ``directory`` to be new, or a directory that holds no run (InputError otherwise)."""
+    if directory.exists() and not directory.is_dir():
+        raise InputError(f"--out: {directory} exists and is not a directory; give a directory for the run")
+    if (directory / "profiles.nc").exists() or (directory / "checkpoint.npz").exists():
+        raise InputError(f"--out: {directory} already holds a run; use --resume to continue it or another --out")
+
+
+def _case_to_resume(given: Case | None, directory: Path) -> Case:
+    """The case of the run in ``directory`` (InputError when there is no checkpoint or ``given`` differs)."""
+    checkpoint = directory / "checkpoint.npz"
+    if directory.exists() and not directory.is_dir():
+        raise InputError(f"--out: {directory} exists and is not a directory; give the directory of the run to resume")
+    if not checkpoint.is_file():
+        raise InputError(f"--resume: {checkpoint} does not exist (start the run without --resume)")
+    case = load_case(directory / "case.toml")
+    if given is not None and given != case:
+        raise InputError(f"--resume: the given case differs from {directory / 'case.toml'} of the run being resumed")
+    return case

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-import bedload
-from bedload.case import Case
+from bedload.case import Case, as_case
+from bedload.errors import InputError
 from bedload.fluid.column import FluidColumn
+from bedload.version import __version__
 
 
 def clear_water_profile(case: Case, cells: int | None = None) -> xr.Dataset:
@@ -34,6 +35,19 @@ def clear_water_profile(case: Case, cells: int | None = None) -> xr.Dataset:
             "shields": ((), theta, {"units": "1", "long_name": "Shields number max(R_xz)/((rho_p-rho_f) g d)"}),
         },
         coords={"z": ("z", column.z, {"units": "m", "long_name": "height above the bed"})},
-        attrs={"case": case.to_toml(), "bedload_version": bedload.__version__, "title": "clear-water column"},
+        attrs={"case": case.to_toml(), "bedload_version": __version__, "title": "clear-water column"},
     )
     return ds
+
+
+def clear_water(case, cells: int | None = None) -> xr.Dataset:
+    """The steady clear-water column of the case: the fluid alone, water depth H = channel.water_depth d,
+    over a smooth fixed bed at z = 0.
+
+    Returns ``vx_f`` (m/s), ``reynolds_stress`` and ``viscous_stress`` (Pa) on ``z`` (m above the bed,
+    refined towards the wall) and the Shields number ``shields`` (-). ``case``: a Case, a case-file path
+    or a dict. ``cells``: fluid cells (default max(200, H / (d/20))).
+    """
+    if cells is not None and not (isinstance(cells, int) and 10 <= cells <= 1_000_000):
+        raise InputError(f"clear_water: cells must be an integer in [10, 1000000] (got {cells!r})")
+    return clear_water_profile(as_case(case), cells)

@@ -2,13 +2,16 @@
 
 - :mod:`bedload.rheology.analysis`  ``RUN/analysis.nc``: tau_p, P_p, mu, shear rate, I_dry, I_turb, I_visc,
   St, r and the momentum balance of the paper's appendix (eq. mixtureXZ_INT)
-- :mod:`bedload.rheology.fit`       pooled least-squares fits of mu(I) and phi(I) with bootstrap intervals
+- :mod:`bedload.rheology.fitting`       pooled least-squares fits of mu(I) and phi(I) with bootstrap intervals
   and collapse metrics
-- :mod:`bedload.rheology.commands`  the functions behind ``bedload analyze`` and ``bedload fit``
+- :mod:`bedload.rheology.commands`  ``analyze`` and ``fit`` (``bedload.analyze``, ``bedload.fit``) and the
+  bodies of ``bedload analyze`` and ``bedload fit``
+- :mod:`bedload.rheology.figures`   the paper's figure 2 panels of one run, the mu(I), phi(I) and St-r plots
 
 Formulas and methods: docs/rheology.md.
 """
 
 from .analysis import PHI_MIN, SHEAR_WINDOW, analyze_profiles, analyze_run, write_analysis
+from .commands import analyze, fit
 
-__all__ = ["PHI_MIN", "SHEAR_WINDOW", "analyze_profiles", "analyze_run", "write_analysis"]
+__all__ = ["analyze", "fit", "PHI_MIN", "SHEAR_WINDOW", "analyze_profiles", "analyze_run", "write_analysis"]

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-import bedload
+from bedload.version import __version__
 from bedload.case import Case, case_from_dict
 from bedload.coarse import pressure, shear_stress
 from bedload.constants import GRAVITY
@@ -381,7 +381,7 @@ def analyze_profiles(profiles: xr.Dataset, case: Case | None = None, *, phi_min:
         "title": "rheology analysis of an Euler-Lagrange run (bedload analyze)",
         "case": profiles.attrs.get("case", case.to_toml()),
         "case_name": case.name,
-        "bedload_version": bedload.__version__,
+        "bedload_version": __version__,
         "profiles_bedload_version": str(profiles.attrs.get("bedload_version", "unknown")),
         "diameter": d,
         "free_surface": h,
@@ -411,7 +411,7 @@ def write_analysis(run_dir, *, figures: bool = True, **kwargs) -> dict[str, Path
     ds = analyze_run(run_dir, **kwargs)
     written = {"analysis": write_netcdf(ds, run_dir / "analysis.nc")}
     if figures:
-        from bedload.plots.rheology import plot_analysis
+        from bedload.rheology.figures import plot_analysis
 
         written.update(plot_analysis(ds, run_dir / "figures"))
     return written

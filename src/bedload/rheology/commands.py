@@ -1,20 +1,26 @@
-"""The functions behind ``bedload analyze RUN`` and ``bedload fit RUN... --out FIT.json``.
+"""The public functions of the rheology analysis, ``analyze`` and ``fit`` (``bedload.analyze``,
+``bedload.fit``), and the bodies of ``bedload analyze RUN`` and ``bedload fit RUN... --out FIT.json``.
 
-Both validate their input and raise :class:`bedload.errors.InputError` with a one-line message (the CLI
+All validate their input and raise :class:`bedload.errors.InputError` with a one-line message (the CLI
 prints it and exits with status 2); outputs are written atomically.
 """
 
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
+from typing import Iterable
 
+import xarray as xr
+
+from bedload.coupling.outputs import RunResult
 from bedload.errors import InputError
 
-from .analysis import _check_run_dir, write_analysis
-from .fit import DEFAULT_RANGE, _check_options, collect_points, fit_points, write_fit
+from .analysis import _check_run_dir, analyze_profiles, analyze_run, write_analysis
+from .fitting import DEFAULT_RANGE, _check_options, collect_points, fit_points, points_from_analyses, write_fit
 
-__all__ = ["analyze_command", "fit_command", "parse_range"]
+__all__ = ["analyze", "fit", "analyze_command", "fit_command", "parse_range"]
 
 
 def parse_range(text: str) -> tuple[float, float]:
@@ -57,8 +63,104 @@ def fit_command(run_dirs: list[Path], out: Path, range_: tuple[float, float] = D
     points = collect_points(run_dirs)
     result = fit_points(points, range_, inertial, phi_max, n_bootstrap, seed)
     files = {"fit": write_fit(result, out)}
-    from bedload.plots.rheology import plot_fit
+    from .figures import plot_fit
 
     files.update(plot_fit(points, result, out.with_suffix("")))
     result["files"] = {k: str(v) for k, v in files.items()}
+    return result
+
+
+def _profiles_of(item, what: str = "analyze") -> xr.Dataset | Path:
+    """A run directory (Path), or a profiles / analysis Dataset, from what a user may hand in: a directory,
+    a Dataset, the :class:`~bedload.coupling.RunResult` of a run or a finished
+    :class:`~bedload.coupling.CoupledSimulation`."""
+    incomplete = f"{what}: the run is not complete (no time-averaged profiles); run it to the end"
+    if isinstance(item, RunResult) or (isinstance(item, tuple) and len(item) == 2
+                                       and all(isinstance(x, (xr.Dataset, type(None))) for x in item)):
+        if item[0] is None:
+            raise InputError(incomplete)
+        return item[0]
+    if callable(getattr(item, "results", None)) and hasattr(item, "phase"):   # a CoupledSimulation
+        if item.phase != "done":
+            raise InputError(incomplete)
+        return item.results().profiles
+    if isinstance(item, xr.Dataset):
+        return item
+    if isinstance(item, (str, os.PathLike)):
+        return Path(item)
+    raise InputError(f"{what}: expected a run directory, a profiles Dataset or the result of bedload.run "
+                     f"(got {type(item).__name__})")
+
+
+def analyze(run_or_dataset, *, write: bool = False, phi_min: float | None = None,
+            shear_window: float | None = None) -> xr.Dataset:
+    """The rheology of a coupled run: tau_p, p_p (Pa), mu, shear_rate (1/s), I_dry, I_turb, I_visc, St, r
+    (-) with standard errors, and the mixture momentum balance (momentum_* in Pa), on ``z`` (m).
+
+    ``run_or_dataset``: a run directory, the :class:`RunResult` of :func:`bedload.run` (or its profiles
+    Dataset), or a :class:`CoupledSimulation` that has finished. ``write``: for a run directory, also write
+    RUN/analysis.nc and the figures in RUN/figures/ (what ``bedload analyze RUN`` does). ``phi_min``
+    (default 0.05): slices with less solid carry NaN rheology; ``shear_window`` (d, default 1/3): width of
+    the shear-rate fit. Formulas: docs/rheology.md.
+    """
+    options = {}
+    if phi_min is not None:
+        options["phi_min"] = phi_min
+    if shear_window is not None:
+        options["shear_window"] = shear_window
+    item = _profiles_of(run_or_dataset)
+    if isinstance(item, Path):
+        if write:
+            write_analysis(item, **options)
+            with xr.open_dataset(item / "analysis.nc", engine="h5netcdf") as ds:
+                return ds.load()
+        return analyze_run(item, **options)
+    if write:
+        raise InputError("analyze: write=True needs a run directory (the analysis is written into it)")
+    return analyze_profiles(item, **options)
+
+
+def fit(runs: Iterable, range: tuple[float, float] | str = DEFAULT_RANGE, inertial: str = "dry",  # noqa: A002
+        phi_max: float | None = None, *, out: str | os.PathLike | None = None, n_bootstrap: int = 1000,
+        seed: int = 0) -> dict:
+    """Fit mu(I) = mu_s + (mu_2 - mu_s)/(1 + I0/I) and phi(I) = phi_max/(1 + b I) on the pooled rheology
+    points of several runs (each slice with I in ``range`` is a point), with 95 % block-bootstrap intervals.
+
+    ``runs``: run directories, :class:`RunResult`s, profiles or analysis Datasets (one or a list).
+    ``range``: (low, high) of the inertial number or "LOW:HIGH"; ``inertial``: "dry" or "turb";
+    ``phi_max``: fixed value (default: fitted); ``n_bootstrap`` resamples drawn with ``seed``.
+    ``out``: a .json file to write with the figures next to it (what ``bedload fit RUN... --out`` does).
+    Returns a dict: mu_s, mu_2, I0, phi_max, b (all -) and NAME_ci ([low, high]), n_points, n_runs, rms_mu,
+    rms_phi, collapse, better_collapse (see docs/rheology.md), and ``files`` when ``out`` is given.
+    """
+    if isinstance(runs, (str, os.PathLike, xr.Dataset, RunResult)):
+        runs = [runs]
+    runs = list(runs)
+    if not runs:
+        raise InputError("fit: give at least one run")
+    if isinstance(range, str):
+        range = parse_range(range)
+    items = [_profiles_of(r, "fit") for r in runs]
+    if out is not None and all(isinstance(i, Path) for i in items):
+        return fit_command(items, Path(out), range, inertial, phi_max, n_bootstrap, seed)
+    _check_options(range, inertial, phi_max, n_bootstrap)
+    if out is not None and Path(out).suffix.lower() != ".json":
+        raise InputError(f"out: must name a .json file, got {str(out)!r}")
+    analyses, names = [], []
+    for k, item in enumerate(items):
+        if isinstance(item, Path):
+            ds = analyze_run(item)
+        else:
+            ds = item if "I_dry" in item else analyze_profiles(item)
+        analyses.append(ds)
+        names.append(str(ds.attrs.get("case_name", f"run{k}")))
+    points = points_from_analyses(analyses, names=names)
+    result = fit_points(points, range, inertial, phi_max, n_bootstrap, seed)
+    if out is not None:
+        from .figures import plot_fit
+
+        out = Path(out)
+        files = {"fit": write_fit(result, out)}
+        files.update(plot_fit(points, result, out.with_suffix("")))
+        result["files"] = {k: str(v) for k, v in files.items()}
     return result

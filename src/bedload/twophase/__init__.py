@@ -12,20 +12,18 @@ returning a :class:`TwoPhaseSolution`.
 from bedload.twophase.api import (
     compare_suspension,
     parse_shields_range,
-    plot_sweep,
-    reference_data,
     run_command,
     solution_dataset,
+    solve,
+    solve_steady,
     sweep,
     water_depth_for_shields,
     write_profiles,
     write_sweep,
 )
+from bedload.twophase.figures import plot_sweep, reference_data
 from bedload.twophase.model import TwoPhaseSolution, default_cells, domain_height
-from bedload.twophase.model import solve as solve_steady  # the solver itself: a TwoPhaseSolution
 
-from bedload.api import twophase_solve as solve  # noqa: E402 - public: a Dataset, optional Shields target
-
-__all__ = ["run_command", "compare_suspension", "solve", "solve_steady", "TwoPhaseSolution", "water_depth_for_shields", "sweep", "write_sweep", "write_profiles",
-           "solution_dataset", "plot_sweep", "parse_shields_range", "reference_data", "default_cells",
-           "domain_height"]
+__all__ = ["run_command", "compare_suspension", "solve", "solve_steady", "TwoPhaseSolution", "water_depth_for_shields",
+           "sweep", "write_sweep", "write_profiles", "solution_dataset", "plot_sweep", "parse_shields_range",
+           "reference_data", "default_cells", "domain_height"]

@@ -1,6 +1,8 @@
-"""What the ``bedload twophase`` command and the campaigns call: Shields-number targeting, sweeps, files.
+"""The public functions of the Euler-Euler model (``bedload.twophase.solve``, ``sweep``) and what the
+``bedload twophase`` command and the campaigns call: Shields-number targeting, sweeps, files.
 
-    solve(case)                               -> TwoPhaseSolution          (bedload.twophase.model)
+    solve(case, shields=None)                 -> xarray.Dataset            one solution, optional target
+    solve_steady(case)                        -> TwoPhaseSolution          (bedload.twophase.model.solve)
     water_depth_for_shields(case, theta)      -> (water_depth_in_d, solution)
     sweep(case, shields_values, progress=cb)  -> xarray.Dataset, dimension ``case`` (+ ``z`` profiles)
     write_sweep(ds, out_dir)                  -> DIR/sweep.nc, DIR/sweep.csv, DIR/qs_vs_shields.png
@@ -10,18 +12,19 @@
 from __future__ import annotations
 
 import math
-from importlib import resources
 from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
 import xarray as xr
 
-import bedload
+from bedload.version import __version__
 from bedload.errors import ConvergenceError, InputError
-from bedload.io.atomic import save_figure, write_netcdf, write_text
+from bedload.io.atomic import write_netcdf, write_text
 from bedload.laws.transport import meyer_peter_muller, wong_parker
-from bedload.twophase.model import TwoPhaseSolution, default_cells, domain_height, solve
+from bedload.case import as_case
+from bedload.twophase.model import TwoPhaseSolution, default_cells, domain_height
+from bedload.twophase.model import solve as solve_steady
 
 PROFILE_ATTRS = {
     "phi": ("1", "solid volume fraction (control-volume average)"),
@@ -72,8 +75,35 @@ TwoPhaseSolution.to_dataset = solution_dataset  # solution.to_dataset(case)
 
 
 def _global_attrs(case) -> dict:
-    return {"case": case.to_toml(), "bedload_version": bedload.__version__, "model": "bedload.twophase (EE)",
+    return {"case": case.to_toml(), "bedload_version": __version__, "model": "bedload.twophase (EE)",
             "domain": "z = 0 is the base of the mobile bed; h_EE = (mobile_layers + water_depth) d"}
+
+
+def solve(case, shields: float | None = None, **options) -> xr.Dataset:
+    """One steady uniform Euler-Euler (mu(I) two-phase) solution of ``case`` as a Dataset.
+
+    ``shields``: a target Shields number in (0, 5]: the water depth is chosen so that the solution has it
+    (within 0.5 %); None solves at the case's water depth. ``options`` go to the solver
+    (:func:`bedload.twophase.model.solve`: cells, suspension (default True, the paper's model with the drift
+    velocity; False for bedload only), fluid, tol, ...) and, with ``shields``, to
+    :func:`water_depth_for_shields` (rtol, guess). Returns the profiles phi, vx_p, vx_f (m/s), p_p, tau_p
+    (Pa), mu, I_dry (-), shear_rate (1/s), reynolds_stress, viscous_stress (Pa), drift_velocity (m/s) on
+    ``z`` (m from the base of the mobile bed) and the scalars qs (m2/s), qs_star, shields (-), water_depth
+    (m), water_depth_d, bed_surface (m), residuals. Raises ConvergenceError.
+    """
+    case = as_case(case)
+    if shields is None:
+        return solution_dataset(solve_steady(case, **options), case)
+    try:
+        target = float(shields)
+    except (TypeError, ValueError):
+        raise InputError(f"shields: expected a number in (0, 5] (got {shields!r})") from None
+    if not (0.0 < target <= 5.0):
+        raise InputError(f"shields: must be in (0, 5] (got {shields!r})")
+    depth, solution = water_depth_for_shields(case, target, **options)
+    ds = solution_dataset(solution, case.with_updates(channel={"water_depth": depth}))
+    ds["shields_target"] = ((), target, {"units": "1", "long_name": "target Shields number"})
+    return ds
 
 
 # --- Shields-number targeting ---------------------------------------------------------------------
@@ -97,7 +127,7 @@ def water_depth_for_shields(case, target: float, *, rtol: float = 0.005, initial
     best = None
     for _ in range(max_solves):
         trial = case.with_updates(channel={"water_depth": float(depth)})
-        sol = solve(trial, initial=initial, **solve_kwargs)
+        sol = solve_steady(trial, initial=initial, **solve_kwargs)
         initial = sol
         theta = sol.shields
         if not theta > 0:
@@ -257,7 +287,7 @@ def _depth_with_drift(case, target, *, rtol, initial=None, guess=None, cells=Non
     else:
         start = None
     if initial is None or initial.state.get("drift") is None:
-        initial = start if start is not None else solve(case.with_updates(channel={"water_depth": float(guess)}),
+        initial = start if start is not None else solve_steady(case.with_updates(channel={"water_depth": float(guess)}),
                                                         cells, suspension=False)
     follow = DepthContinuation(_drift_problem_maker(case, cells), guess, initial, cells=cells, tol=min(tol, 1e-10))
     path_theta = [(guess, follow.shields(follow.last))]
@@ -319,50 +349,6 @@ def write_profiles(solution: TwoPhaseSolution, case, out_dir) -> Path:
     return write_netcdf(solution_dataset(solution, case), Path(out_dir) / "profiles.nc")
 
 
-def reference_data():
-    """The MPM (1948) flume data shipped with the package (pandas-free: a dict of numpy columns)."""
-    import csv
-    text = resources.files("bedload.data").joinpath("mpm1948_bedload.csv").read_text()
-    rows = list(csv.DictReader(text.splitlines()))
-    cols = {k.strip(): np.array([float(r[k]) for r in rows]) for k in rows[0]}
-    return cols
-
-
-def plot_sweep(ds: xr.Dataset, path) -> Path:
-    """Qs* against theta on log axes with the MPM and Wong & Parker laws and the MPM flume data."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4.5))
-    data = reference_data()
-    ax.plot(data["Shields stress"], data["dimensionless bedload flux per unit width"], "k+",
-            label="MPM 1948 data")
-    theta = np.geomspace(0.02, 1.0, 300)
-    ax.plot(theta, meyer_peter_muller(theta), "r-", label="MPM 8 (θ - 0.047)^1.5")
-    ax.plot(theta, wong_parker(theta), "b--", label="Wong & Parker 3.97 (θ - 0.0495)^1.5")
-    suspension = ds["suspension"].values if "suspension" in ds else np.ones(ds.sizes["case"], dtype=bool)
-    for flag, style, label in ((True, dict(color="tab:green", marker="o"), "EE model, drift velocity (paper)"),
-                               (False, dict(color="tab:purple", marker="s"), "EE model, bedload only")):
-        pick = (suspension == flag) & (ds["qs_star"].values > 0)
-        if np.any(pick):
-            order = np.argsort(ds["shields"].values[pick])
-            ax.plot(ds["shields"].values[pick][order], ds["qs_star"].values[pick][order], "-", ms=4, label=label,
-                    **style)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlim(0.02, 1.0)
-    ax.set_ylim(1e-4, 20)
-    ax.set_xlabel("Shields number θ")
-    ax.set_ylabel("Einstein number Qs*")
-    ax.legend(fontsize=8)
-    ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
-    path = save_figure(fig, path, dpi=120)
-    plt.close(fig)
-    return path
-
-
 def write_sweep(ds: xr.Dataset, out_dir) -> dict[str, Path]:
     """DIR/sweep.nc, DIR/sweep.csv (scalars per point) and DIR/qs_vs_shields.png, each written atomically."""
     out = Path(out_dir)
@@ -378,6 +364,8 @@ def write_sweep(ds: xr.Dataset, out_dir) -> dict[str, Path]:
 
     lines = [",".join(columns)] + [",".join(cell(c, i) for c in columns) for i in range(ds.sizes["case"])]
     paths["csv"] = write_text(out / "sweep.csv", "\n".join(lines) + "\n")
+    from bedload.twophase.figures import plot_sweep
+
     paths["plot"] = plot_sweep(ds, out / "qs_vs_shields.png")
     return paths
 
@@ -401,7 +389,7 @@ def run_command(case_path, out_dir, shields: str | None = None,
         raise InputError("--compare-suspension needs a sweep (--shields START:STOP:N)")
     out = Path(out_dir)
     if targets is None:
-        sol = solve(case, suspension=suspension)
+        sol = solve_steady(case, suspension=suspension)
         paths = {"profiles": write_profiles(sol, case, out)}
     elif compare:
         paths = write_sweep(compare_suspension(case, targets, progress=progress), out)
@@ -411,5 +399,5 @@ def run_command(case_path, out_dir, shields: str | None = None,
     return paths
 
 
-__all__ = ["run_command", "solve", "water_depth_for_shields", "sweep", "compare_suspension", "write_sweep", "write_profiles", "solution_dataset",
-           "plot_sweep", "parse_shields_range", "reference_data", "default_cells", "domain_height"]
+__all__ = ["run_command", "solve", "solve_steady", "water_depth_for_shields", "sweep", "compare_suspension", "write_sweep", "write_profiles", "solution_dataset",
+           "parse_shields_range", "default_cells", "domain_height"]

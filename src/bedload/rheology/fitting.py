@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-import bedload
+from bedload.version import __version__
 from bedload.errors import InputError
 from bedload.io.atomic import write_text
 from bedload.laws.rheology import JOP_CLASSICAL, PAPER_BEDLOAD, friction_coefficient, volume_fraction_bedload
@@ -298,7 +298,7 @@ def fit_points(points: RheologyPoints, range_=DEFAULT_RANGE, inertial: str = "dr
                           "phi_max": PAPER_BEDLOAD.phi_max, "b": PAPER_BEDLOAD.dilatancy},
         "jop_classical": {"mu_s": JOP_CLASSICAL.mu_s, "mu_2": JOP_CLASSICAL.mu_2, "I0": JOP_CLASSICAL.i0,
                           "phi_max": JOP_CLASSICAL.phi_max, "a": JOP_CLASSICAL.dilatancy},
-        "bedload_version": bedload.__version__,
+        "bedload_version": __version__,
     })
     return result
 

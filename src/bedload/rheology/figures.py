@@ -1,0 +1,144 @@
+"""Rheology figures: the paper's figure 2 panels of one run, and the mu(I), phi(I) and St-r plots of a fit."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from bedload.io.atomic import save_figure  # noqa: E402
+from bedload.laws.rheology import JOP_CLASSICAL, friction_coefficient, volume_fraction_bedload  # noqa: E402
+
+
+def _surface(ax, h_over_d):
+    ax.axhline(h_over_d, color="k", lw=0.8)
+
+
+def plot_analysis(ds, out_dir) -> dict[str, Path]:
+    """Figure 2 of the paper for one run: phi, mu, I (log), stress repartition against z/d.
+
+    Writes ``out_dir/profiles_rheology.png`` (the four panels) and ``out_dir/momentum_balance.png`` (the
+    stress repartition alone with the residual). Returns {label: path}."""
+    out_dir = Path(out_dir)
+    d = float(ds.attrs["diameter"])
+    h = float(ds.attrs["free_surface"])
+    zd = ds["z"].values / d
+    fig, axes = plt.subplots(1, 4, figsize=(14, 4.5), sharey=True, constrained_layout=True)
+    axes[0].plot(ds["phi"], zd, "k")
+    axes[0].set(xlabel=r"$\phi$", ylabel="z / d", title="solid volume fraction")
+    axes[1].plot(ds["mu"], zd, "k")
+    axes[1].set(xlabel=r"$\mu = \tau^p / P^p$", title="stress ratio")
+    axes[2].semilogx(ds["I_dry"], zd, "k", label=r"$I_{dry}$")
+    axes[2].semilogx(ds["I_turb"], zd, "C1--", label=r"$I_{turb}$")
+    axes[2].set(xlabel="I", title="inertial number")
+    axes[2].legend(fontsize=8)
+    _stress_panel(axes[3], ds, zd)
+    for ax in axes:
+        _surface(ax, h / d)
+        ax.grid(alpha=0.3)
+    name = ds.attrs.get("case_name", "")
+    fig.suptitle(f"{name}: theta = {float(ds['shields']) if 'shields' in ds else float('nan'):.3f}")
+    paths = {"figure_profiles": save_figure(fig, out_dir / "profiles_rheology.png", dpi=120)}
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 4.5), sharey=True, constrained_layout=True)
+    _stress_panel(axes[0], ds, zd)
+    axes[1].plot(ds["momentum_residual"], zd, "k", label="residual (Pa)")
+    se = ds["momentum_residual_stderr"].values
+    if np.isfinite(se).any():
+        res = ds["momentum_residual"].values
+        axes[1].fill_betweenx(zd, res - 2 * se, res + 2 * se, color="0.8", label="+-2 stderr")
+    axes[1].set(xlabel="sum - slope term (Pa)", title="residual of eq. mixtureXZ_INT")
+    axes[1].legend(fontsize=8)
+    for ax in axes:
+        _surface(ax, h / d)
+        ax.grid(alpha=0.3)
+    paths["figure_momentum"] = save_figure(fig, out_dir / "momentum_balance.png", dpi=120)
+    plt.close(fig)
+    return paths
+
+
+def _stress_panel(ax, ds, zd):
+    ax.plot(ds["tau_p"], zd, "r-", label=r"$\tau^p$")
+    ax.plot(ds["reynolds_stress"], zd, "b-", label=r"$R_{xz}$")
+    ax.plot(ds["viscous_stress"], zd, "b--", label=r"$S_{xz}$")
+    ax.plot(ds["momentum_stress_sum"], zd, "g-", label="sum")
+    ax.plot(ds["momentum_slope_term"], zd, "k--", label="slope term")
+    ax.set(xlabel="shear stress (Pa)", title="stress repartition")
+    ax.legend(fontsize=8)
+
+
+_MARKERS = ["o", "+", "x", "s", "^", "v", "D", "*"]
+
+
+def _run_style(runs):
+    """Colour (by Shields number) and marker (by diameter) of each run."""
+    shields = np.array([r.get("shields", np.nan) for r in runs], dtype=float)
+    finite = shields[np.isfinite(shields)]
+    lo, hi = (finite.min(), finite.max()) if finite.size else (0.0, 1.0)
+    norm = matplotlib.colors.Normalize(vmin=lo, vmax=hi if hi > lo else lo + 1e-9)
+    cmap = matplotlib.colormaps["viridis_r"]
+    diameters = sorted({round(float(r["diameter"]) * 1e3, 6) for r in runs})
+    styles = []
+    for r, th in zip(runs, shields):
+        marker = _MARKERS[diameters.index(round(float(r["diameter"]) * 1e3, 6)) % len(_MARKERS)]
+        styles.append((cmap(norm(th)) if np.isfinite(th) else "0.5", marker))
+    return styles, norm, cmap
+
+
+def plot_fit(points, result, out_prefix) -> dict[str, Path]:
+    """mu(I) and phi(I) scatter with the fitted and the Jop et al. curves; the St-r plane.
+
+    ``points`` is a :class:`bedload.rheology.fitting.RheologyPoints` (all slices, not only the fit range),
+    ``result`` the fit dict. Files ``<out_prefix>_mu_phi.png`` and ``<out_prefix>_st_r.png``."""
+    out_prefix = Path(out_prefix)
+    inertial = result["inertial"]
+    x_all = points.I_dry if inertial == "dry" else points.I_turb
+    lo, hi = result["range"]
+    styles, norm, cmap = _run_style(points.runs)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
+    for k, (colour, marker) in enumerate(styles):
+        sel = (points.run == k) & np.isfinite(x_all) & (x_all > 0)
+        label = f"{points.runs[k]['name']} (d = {points.runs[k]['diameter'] * 1e3:.3g} mm)"
+        kw = dict(s=6, marker=marker, color=colour, label=label, alpha=0.6)
+        if marker in ("+", "x"):
+            kw["linewidths"] = 0.8
+        axes[0].scatter(x_all[sel], points.mu[sel], **kw)
+        axes[1].scatter(x_all[sel], points.phi[sel], **kw)
+    grid = np.logspace(-5, 1.5, 300)
+    axes[0].plot(grid, friction_coefficient(grid, result["mu_s"], result["mu_2"], result["I0"]), "k-",
+                 label=f"fit: mu_s {result['mu_s']:.3g}, mu_2 {result['mu_2']:.3g}, I0 {result['I0']:.3g}")
+    axes[0].plot(grid, JOP_CLASSICAL.mu(grid), "k--", label="Jop et al. 2006")
+    axes[1].plot(grid, volume_fraction_bedload(grid, result["phi_max"], result["b"]), "k-",
+                 label=f"fit: phi_max {result['phi_max']:.3g}, b {result['b']:.3g}")
+    jop_phi = JOP_CLASSICAL.phi(grid)
+    axes[1].plot(grid[jop_phi > 0], jop_phi[jop_phi > 0], "k--", label="Da Cruz / Jop (linear)")
+    sym = "dry" if inertial == "dry" else "turb"
+    for ax, ylab in zip(axes, [r"$\mu = \tau^p / P^p$", r"$\phi$"]):
+        ax.set_xscale("log")
+        ax.axvspan(lo, hi, color="0.92", zorder=-1)
+        ax.set(xlabel=f"$I_{{{sym}}}$", ylabel=ylab, xlim=(1e-5, 30))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0].set_ylim(0, 1.5)
+    axes[1].set_ylim(0, 0.7)
+    fig.colorbar(matplotlib.cm.ScalarMappable(norm=norm, cmap=cmap), ax=axes, label="Shields number")
+    paths = {"figure_mu_phi": save_figure(fig, out_prefix.with_name(out_prefix.name + "_mu_phi.png"), dpi=120)}
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(5.5, 4.5), constrained_layout=True)
+    for k, (colour, marker) in enumerate(styles):
+        sel = (points.run == k) & np.isfinite(points.St) & np.isfinite(points.r)
+        ax.scatter(points.St[sel], points.r[sel], s=6, marker=marker, color=colour, label=points.runs[k]["name"])
+    ax.set(xscale="log", yscale="log", xlabel="St", ylabel="r", title="points in the (St, r) plane")
+    ax.axhspan(1.0, 6.0, color="0.9", zorder=-1, label="r_c in [1, 6]")
+    ax.axvline(1.0, color="k", ls="--", lw=0.8)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    paths["figure_st_r"] = save_figure(fig, out_prefix.with_name(out_prefix.name + "_st_r.png"), dpi=120)
+    plt.close(fig)
+    return paths
