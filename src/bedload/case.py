@@ -87,7 +87,11 @@ class Channel(_Section):
     """The tilted bi-periodic channel. Lengths in particle diameters."""
 
     slope: Angle = Field(0.05, gt=0, lt=1.0, description="inclination alpha (rad)")
-    water_depth: Diameters = Field(9.0, gt=0, le=1e4, description="water depth above the nominal bed top (d)")
+    water_depth: Diameters = Field(9.0, gt=0, le=1e4, description="water depth above the nominal bed top (d); "
+                                   "with a Shields target, the first guess of the controller")
+    shields: float | None = Field(None, gt=0, le=5.0, description="target Shields number max R_xz / ((rho_p - "
+                                  "rho_f) g d) (-): the spin-up adjusts the free surface until the run holds "
+                                  "it (numerics.shields_tolerance); none: the water depth is imposed")
     cell_length: Diameters = Field(10.0, ge=2.0, le=1e4, description="streamwise cell length (d)")
     cell_width: Diameters = Field(10.0, ge=2.0, le=1e4, description="spanwise cell width (d)")
     mobile_layers: float = Field(10.0, gt=0, le=1000.0, description="mobile bed thickness (layers of d)")
@@ -112,6 +116,9 @@ class Numerics(_Section):
                                  "standard errors (s)")
     checkpoint_period: Time = Field(10.0, gt=0, le=1e7, description="simulated time between checkpoints (s)")
     seed: int = Field(0, ge=0, le=2**63 - 1, description="random seed (bed generation, fluctuations)")
+    replicas: int = Field(1, ge=1, le=10000, description="independent copies of the case, pooled into one "
+                          "profiles.nc (-): replica i (1-based) runs the case with seed = seed + i - 1 "
+                          "and replicas = 1, each in its own run directory RUN/replica_NN")
     deposition_friction: float = Field(0.1, ge=0, le=10.0, description="contact friction while the bed is "
                                        "rained in (-); 0.1 packs it at ~0.61, the paper's bed (the run's "
                                        "mu_p 0.4-0.5 leaves it at 0.58, see docs/dem.md)")
@@ -120,6 +127,13 @@ class Numerics(_Section):
     burst_check_start: Time = Field(1.0, ge=0, le=1e7, description="coupled time after which the Shields "
                                     "bound applies (s): the first fraction of a second after the spin-up is a "
                                     "transient in which the fluid decelerates while the grains start moving")
+    shields_window: Time = Field(1.0, gt=0, le=1e5, description="with a Shields target: the first averaging "
+                                 "window of the depth controller (s); it doubles while the window's standard "
+                                 "error of theta exceeds half the tolerance")
+    shields_tolerance: float = Field(0.01, gt=0, le=0.5, description="with a Shields target: the depth is "
+                                     "frozen once the window mean of theta is within this fraction of it (-)")
+    shields_gain: float = Field(0.8, gt=0, le=1.0, description="with a Shields target: damping of the depth "
+                                "update H <- H (target / theta)^gain, each step limited to a factor 1.25 (-)")
 
 
 class RheologySection(_Section):
@@ -171,6 +185,17 @@ class Case(_Section):
     numerics: Numerics = Numerics()
     rheology: RheologySection = RheologySection()
     output: Output = Output()
+
+    @model_validator(mode="after")
+    def _first_depth_from_the_target(self):
+        """A Shields target without a water depth: the first guess is the depth-slope estimate
+        H = theta (s - 1) d / sin(alpha) (at least 2 d); the run's controller corrects it."""
+        channel = self.channel
+        if channel.shields is not None and "water_depth" not in channel.model_fields_set:
+            s1 = self.particles.density / self.fluid.density - 1.0
+            guess = min(max(channel.shields * s1 / math.sin(channel.slope), 2.0), 1e4)
+            object.__setattr__(self, "channel", channel.model_copy(update={"water_depth": guess}))  # frozen model
+        return self
 
     # --- geometry (m) -------------------------------------------------------------------------------
     @property

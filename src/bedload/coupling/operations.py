@@ -58,16 +58,99 @@ class SteadyState(Operation):
         if sim.phase != "spinup":
             return
         steady = False
-        if len(sim.series["time"]) >= 2 * self.window:
+        control = shields_control(sim)
+        settled = sim.period - (control.frozen_at if control else 0)   # periods since the depth last moved
+        if settled >= 2 * self.window and len(sim.series["time"]) >= 2 * self.window:
             qs = np.asarray(sim.series["qs_star"])
             theta = np.asarray(sim.series["shields"])
             steady = not (self.drifting(qs, self.qs_floor) or self.drifting(theta, 1e-3))
-        if steady or sim.period >= self.max_periods:
+        if steady or (sim.period >= self.max_periods and not (control and control.controlling)):
             sim.phase = "averaging"
             sim.averaging_start = sim.period
             sim.steady_reached = steady
             sim.log(f"t = {sim.time:.2f} s: " + ("steady state reached" if steady else
                     "max_spinup_duration reached without a steady state") + "; averaging starts")
+
+
+class ShieldsControl(Operation):
+    """With a Shields target (``channel.shields``), adjusts the free surface during the spin-up until the run
+    holds theta = max R_xz / ((rho_p - rho_f) g d) within ``numerics.shields_tolerance`` of the target.
+
+    Every window (first ``numerics.shields_window`` s, the first one from ``numerics.burst_check_start`` on)
+    it takes the mean of theta over the window and its block standard error. Where theta could be within the
+    tolerance but the error exceeds half of it, the window is too short for theta's own fluctuations: it
+    doubles and nothing moves. Within tolerance and precise, the depth is frozen and the spin-up goes on as
+    without a target (the steady-state test then needs two windows after the freeze). Otherwise the water
+    depth H above the bed top becomes H (target / theta)^gain (``numerics.shields_gain``;
+    theta grows about linearly with H, the depth-slope product), each step limited to a factor 1.25. A depth
+    that would leave [2 d, 1e4 d], or a controller still at work at ``numerics.max_spinup_duration``, stops
+    the run with a one-line message, its state saved (``failed_checkpoint.npz``).
+    """
+
+    STEP_LIMIT = 1.25
+    DEPTH_BOUNDS = (2.0, 1e4)      # water depth above the nominal bed top (d)
+
+    def __init__(self, sim):
+        n = sim.case.numerics
+        self.target = float(sim.case.channel.shields)
+        self.window = periods_in(n.shields_window, n.fluid_period)
+        self.trigger = Periodic(1)
+        self.tolerance = n.shields_tolerance
+        self.gain = n.shields_gain
+        self.max_periods = periods_in(n.max_spinup_duration, n.fluid_period)
+        self.start = periods_in(n.burst_check_start, n.fluid_period)   # the first window skips the start-up
+        # transient (the fluid decelerates while the grains start moving)
+        self.controlling = True        # False once the depth is frozen
+        self.frozen_at = 10**12        # period of the freeze (the steady-state test counts from there)
+        self.history: list[tuple[float, float, float, float]] = []   # (t, H/d, theta mean, its stderr)
+
+    def state(self):
+        return {"history": np.array(self.history, dtype=float).reshape(-1, 4), "window": np.array(self.window),
+                "start": np.array(self.start), "controlling": np.array(self.controlling),
+                "frozen_at": np.array(self.frozen_at)}
+
+    def restore(self, state):
+        self.history = [tuple(row) for row in np.asarray(state["history"], dtype=float)]
+        self.window, self.start = int(state["window"]), int(state["start"])
+        self.controlling, self.frozen_at = bool(state["controlling"]), int(state["frozen_at"])
+
+    def act(self, sim):
+        if not self.controlling or sim.phase != "spinup" or sim.period - self.start < self.window:
+            return
+        from bedload.coarse import block_average
+
+        theta = np.asarray(sim.series["shields"][self.start:])
+        mean, stderr = block_average(theta, max(1, self.window // 10))
+        depth = sim.case.channel.water_depth
+        self.history.append((sim.time, depth, float(mean), float(stderr)))
+        allowed = self.tolerance * self.target
+        off = abs(mean - self.target)
+        if off <= allowed + 2.0 * stderr and stderr > 0.5 * allowed:
+            self.window *= 2             # too noisy to tell: theta fluctuates more than the tolerance
+            sim.log(f"t = {sim.time:.2f} s: Shields control: theta = {mean:.4f} +- {stderr:.4f} over the window; "
+                    f"window lengthened to {self.window * sim.fluid_period:.3g} s")
+        elif off <= allowed:
+            self.controlling, self.frozen_at = False, sim.period
+            sim.log(f"t = {sim.time:.2f} s: Shields control: theta = {mean:.4f} +- {stderr:.4f} holds the target "
+                    f"{self.target:.4g} within {self.tolerance:.0%}; water depth frozen at {depth:.4g} d")
+        else:
+            factor = min(max((self.target / max(mean, 1e-12)) ** self.gain, 1 / self.STEP_LIMIT), self.STEP_LIMIT)
+            new = depth * factor
+            low, high = self.DEPTH_BOUNDS
+            if not (low <= new <= high):
+                self._fail(sim, f"the water depth it needs ({new:.3g} d) leaves [{low:g}, {high:g}] d")
+            sim.set_water_depth(new)
+            sim.log(f"t = {sim.time:.2f} s: Shields control: theta = {mean:.4f} +- {stderr:.4f}, target "
+                    f"{self.target:.4g}: water depth {depth:.4g} -> {new:.4g} d")
+        self.start = sim.period
+        if self.controlling and sim.period >= self.max_periods:
+            self._fail(sim, f"theta did not settle within {self.tolerance:.0%} by numerics.max_spinup_duration "
+                            f"(last window: {mean:.4f} +- {stderr:.4f})")
+
+    def _fail(self, sim, why: str):
+        path = sim.save_checkpoint(failed=True)
+        raise SimulationError(f"t = {sim.time:.2f} s: channel.shields = {self.target:g} out of reach: {why}; "
+                              f"state saved to {path}")
 
 
 class ProfileSampler(Operation):
@@ -167,11 +250,15 @@ class HealthCheck(Operation):
     def __init__(self, max_overlap: float = 0.05, max_shields: float | None = None):
         self.max_overlap = max_overlap
         self.max_shields = max_shields
+        self._derived_for = None              # (case, bound): derived once per case (a Shields target moves it)
 
     def shields_limit(self, sim) -> float:
-        if self.max_shields is None:          # the case's bound, derived once
-            self.max_shields = sim.case.numerics.max_shields_factor * sim.case.derived().shields_estimate
-        return self.max_shields
+        if self.max_shields is not None:
+            return self.max_shields
+        if self._derived_for is None or self._derived_for[0] is not sim.case:
+            bound = sim.case.numerics.max_shields_factor * sim.case.derived().shields_estimate
+            self._derived_for = (sim.case, bound)
+        return self._derived_for[1]
 
     def act(self, sim):
         pos, vel = sim.last["positions"], sim.last["velocities"]
@@ -253,11 +340,20 @@ class Progress(Operation):
                       s["qs_star"][-1], s["shields"][-1], sim.phase)
 
 
+def shields_control(sim) -> ShieldsControl | None:
+    """The run's Shields controller, None without a target."""
+    return next((op for op in sim.operations if isinstance(op, ShieldsControl)), None)
+
+
 def standard_operations(sim, directory: Path | None, progress=None) -> list[Operation]:
-    """The operations every run schedules, in firing order: time series, health check, steady state,
+    """The operations every run schedules, in firing order: time series, health check, the Shields
+    controller (with a target, ``channel.shields``), steady state,
     profile sampling, checkpoints, VTK snapshots (when ``output.vtk_period`` > 0 and the run has a
     directory), log lines and, with a callback ``progress(t, t_end, qs_star, theta, phase)``, progress."""
-    operations = [TimeSeries(), HealthCheck(), SteadyState(sim), ProfileSampler(sim), Checkpointer(sim)]
+    operations = [TimeSeries(), HealthCheck()]
+    if sim.case.channel.shields is not None:
+        operations.append(ShieldsControl(sim))
+    operations += [SteadyState(sim), ProfileSampler(sim), Checkpointer(sim)]
     if sim.case.output.vtk_period > 0 and directory is not None:
         operations.append(VTKWriter(sim, Path(directory) / "vtk"))
     operations.append(LogLine(sim))

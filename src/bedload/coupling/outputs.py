@@ -46,8 +46,34 @@ def _dims(name: str, value: np.ndarray) -> tuple[str, ...]:
 
 
 def global_attrs(sim, **extra) -> dict:
-    return {"case": sim.case.to_toml(), "bedload_version": __version__, "case_name": sim.case.name,
-            "device": sim.device, **extra}
+    """The resolved case (with the water depth the Shields controller chose, if any), the code version, the
+    device; with a Shields target also ``shields_target`` and the chosen ``water_depth_d``."""
+    attrs = {"case": sim.case.to_toml(), "bedload_version": __version__, "case_name": sim.case.name,
+             "device": sim.device, **extra}
+    if sim.case.channel.shields is not None:
+        attrs.update(shields_target=float(sim.case.channel.shields),
+                     water_depth_d=float(sim.case.channel.water_depth))
+    return attrs
+
+
+CONTROL_ATTRS = {
+    "control_time": ("s", "end of the Shields controller's averaging window"),
+    "control_water_depth_d": ("1", "water depth above the nominal bed top during the window (d)"),
+    "control_shields": ("1", "mean Shields number over the window"),
+    "control_shields_stderr": ("1", "block standard error of the window mean"),
+}
+
+
+def control_history(sim) -> dict:
+    """The Shields controller's windows as Dataset variables on ``control_step`` (empty without a target)."""
+    from bedload.coupling.operations import shields_control
+
+    control = shields_control(sim)
+    if control is None:
+        return {}
+    rows = np.array(control.history, dtype=float).reshape(-1, 4)
+    return {name: ("control_step", rows[:, k], {"units": units, "long_name": long_name})
+            for k, (name, (units, long_name)) in enumerate(CONTROL_ATTRS.items())}
 
 
 def derived_solid_profiles(mean: dict, stderr: dict, rho_p: float) -> tuple[dict, dict]:
@@ -107,6 +133,7 @@ def timeseries_dataset(sim) -> xr.Dataset:
     data = {name: ("time", np.asarray(s[name]), {"units": PROFILE_ATTRS[name][0],
                                                   "long_name": PROFILE_ATTRS[name][1]})
             for name in ("qs", "qs_star", "shields")}
+    data.update(control_history(sim))
     coords = {"time": ("time", np.asarray(s["time"]), {"units": "s", "long_name": "simulated time"})}
     start = -1.0 if sim.averaging_start is None else sim.averaging_start * sim.case.numerics.fluid_period
     return xr.Dataset(data, coords=coords, attrs=global_attrs(sim, title="time series (Euler-Lagrange)",
