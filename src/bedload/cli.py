@@ -84,6 +84,13 @@ def run_command(
                                              help="Averaging duration after steady state (s); overrides the case."),
     until: Optional[float] = typer.Option(None, "--until", min=0.0,
                                           help="Stop (with a checkpoint) at this simulated time (s)."),
+    replicas: Optional[int] = typer.Option(None, "--replicas", help="Independent replicas of the case (seeds "
+                                           "seed ... seed + K - 1, in OUT/replica_NN), pooled into "
+                                           "OUT/profiles.nc; overrides numerics.replicas."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Replicas: address of a running Dask "
+                                            "scheduler (default: a local cluster, one worker per core, at most K)."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Replicas: local worker processes (default: "
+                                          "one per core, at most K, or one per GPU with --device cuda)."),
 ):
     """Run the coupled DEM-fluid (Euler-Lagrange) simulation of a case."""
     from bedload.case import load_case
@@ -91,13 +98,39 @@ def run_command(
 
     if device not in ("cpu", "cuda"):
         raise InputError(f"--device: must be cpu or cuda (got {device!r})")
+    if replicas is not None and not 1 <= replicas <= 10000:
+        raise InputError(f"--replicas: must be an integer in [1, 10000] (got {replicas})")
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers: must be an integer >= 1 (got {workers})")
+    case = None
     if case_file is not None:
-        load_case(case_file)           # refuse a bad case before anything starts or is written
+        case = load_case(case_file)    # refuse a bad case before anything starts or is written
+        if replicas is not None:
+            case = case.with_updates(numerics={"replicas": replicas})
+    k = case.numerics.replicas if case is not None else 1
     if resume:
-        load_case(out / "case.toml")
+        k = load_case(out / "case.toml").numerics.replicas
+        if replicas is not None and replicas != k:
+            raise InputError(f"--replicas: {out} holds {k} replica(s) (see {out / 'case.toml'}); resume with "
+                             f"--replicas {k} or start another --out")
+    if k > 1:
+        if until is not None:
+            raise InputError("--until: not available with --replicas > 1 (each replica runs to the end of its "
+                             "averaging; resume an interrupted set with --resume)")
+        from bedload.coupling import run_replicas
+
+        # one Dask task per replica, each a normal run directory; lines of R/log.txt on stderr
+        run_replicas(case, out, device=device, duration=duration, resume=resume, workers=workers,
+                     scheduler=scheduler, progress=False, log=True)
+        for name in ("profiles", "timeseries"):
+            console.print(f"  {name:<12} {out / (name + '.nc')}")
+        console.print(f"  {'replicas':<12} {out}/replica_* ({k} run directories)")
+        return
+    if scheduler is not None or workers is not None:
+        raise InputError("--scheduler/--workers: only for replicas (--replicas K with K > 1)")
 
     # the same object as bedload.run / bedload.CoupledSimulation: log lines and the bar on stderr
-    sim = CoupledSimulation(case_file, out, device=device, duration=duration, resume=resume, progress=True, log=True)
+    sim = CoupledSimulation(case, out, device=device, duration=duration, resume=resume, progress=True, log=True)
     sim.run(until=until)
     files = sim.files
     for name in ("timeseries", "profiles"):

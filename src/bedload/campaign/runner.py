@@ -24,10 +24,13 @@ import json
 import math
 import os
 import time
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from bedload.cluster import open_client as _open_client
+from bedload.case import case_from_dict
 from bedload.errors import InputError
 from bedload.io.atomic import write_text
 
@@ -142,8 +145,16 @@ def check_directory(campaign: Campaign, out: Path) -> None:
         old = {r["name"]: r for r in json.loads(previous.read_text())["runs"]}
     except (ValueError, KeyError, TypeError):
         raise InputError(f"--out: {previous} is not a campaign description (remove it or use another --out)") from None
+    def same_case(text) -> bool:
+        """Cases compared resolved, not as text: a case written by an older version lacks the fields added
+        since (their defaults), and is the same case."""
+        try:
+            return case_from_dict(tomllib.loads(text), source="campaign.json") == spec.case
+        except Exception:  # noqa: BLE001 - unreadable or no longer valid: not the same case
+            return False
+
     for spec in campaign.runs:
-        if spec.name in old and old[spec.name].get("case") != spec.case.to_toml():
+        if spec.name in old and not same_case(old[spec.name].get("case", "")):
             raise InputError(f"--out: run '{spec.name}' in {out} was made with other parameters than in this "
                              "campaign file (use another --out, or remove that run directory)")
         if spec.name in old and old[spec.name].get("shields_target") != spec.shields_target:
@@ -161,17 +172,6 @@ def _check_options(device: str, workers: int | None, resources: dict | None) -> 
             raise InputError(f"resources: {key} must be > 0 (got {amount!r})")
 
 
-def _local_cluster(n_workers: int, device: str, resources: dict[str, float]):
-    from distributed import LocalCluster
-
-    kwargs: dict[str, Any] = dict(n_workers=n_workers, threads_per_worker=1, processes=True,
-                                  dashboard_address=None, env={"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-                                                               "OPENBLAS_NUM_THREADS": "1"})
-    if resources:
-        kwargs["resources"] = dict(resources)
-    return LocalCluster(**kwargs)
-
-
 def _gpu_count() -> int:
     try:
         from bedload.warp_runtime import init_warp
@@ -183,37 +183,9 @@ def _gpu_count() -> int:
 
 def open_client(scheduler=None, workers: int | None = None, device: str = "cpu",
                 resources: dict[str, float] | None = None):
-    """(client, owned objects to close, device string for the tasks)."""
-    from distributed import Client
-
-    resources = dict(resources or {})
-    task_device = device
-    if scheduler is None:
-        if device == "cuda":
-            n = workers or _gpu_count()
-            if n < 1:
-                raise InputError("--device cuda: no CUDA device visible on this machine (use --scheduler with GPU "
-                                 "workers, or --device cpu)")
-            resources.setdefault("GPU", 1)
-            task_device = "cuda:auto"      # worker k uses cuda:k
-        else:
-            n = workers or os.cpu_count() or 1
-        cluster = _local_cluster(n, device, resources)
-        client = Client(cluster)
-        return client, [client, cluster], task_device
-    if isinstance(scheduler, Client):
-        return scheduler, [], task_device
-    if isinstance(scheduler, (str, os.PathLike)):
-        client = Client(str(scheduler))
-        if workers:
-            client.wait_for_workers(workers, timeout=600)
-        return client, [client], task_device
-    if hasattr(scheduler, "scheduler_address"):   # a Cluster object (LocalCluster, SLURMCluster, ...)
-        if workers and hasattr(scheduler, "scale"):
-            scheduler.scale(workers)
-        client = Client(scheduler)
-        return client, [client], task_device
-    raise InputError(f"--scheduler: expected an address such as tcp://host:8786 (got {scheduler!r})")
+    """(client, owned objects to close, device string for the tasks): :func:`bedload.cluster.open_client`
+    (the one way campaigns and replicas start or join workers) with the GPUs counted by Warp."""
+    return _open_client(scheduler, workers, device, resources, gpu_count=_gpu_count)
 
 
 def execute_campaign(campaign_file, out_dir, scheduler=None, workers: int | None = None,

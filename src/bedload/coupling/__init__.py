@@ -4,6 +4,7 @@
     CoupledSimulation(case, out=None, ...)     a run with operations on triggers; add your own
     Operation, Periodic                        the operations and triggers (after HOOMD-blue)
     RunResult                                  (profiles, timeseries) xarray Datasets
+    run_replicas(case, out, ...), pool_replicas(out)   k replicas of a case, pooled (numerics.replicas)
 
 See docs/coupling.md and docs/python-api.md. The simulation's modules (Warp kernels) are imported on first
 use, so ``import bedload.coupling`` stays fast.
@@ -11,10 +12,11 @@ use, so ``import bedload.coupling`` stays fast.
 
 from bedload.coupling.schedule import Operation, Periodic
 
-_LAZY = {"run": "bedload.coupling.simulation", "CoupledSimulation": "bedload.coupling.simulation",
-         "RunResult": "bedload.coupling.outputs"}
+_LAZY = {"run": "bedload.coupling.replicas", "CoupledSimulation": "bedload.coupling.simulation",
+         "RunResult": "bedload.coupling.outputs", "run_replicas": "bedload.coupling.replicas",
+         "pool_replicas": "bedload.coupling.replicas"}
 
-__all__ = ["run", "CoupledSimulation", "Operation", "Periodic", "RunResult"]
+__all__ = ["run", "CoupledSimulation", "Operation", "Periodic", "RunResult", "run_replicas", "pool_replicas"]
 
 
 def __getattr__(name):

@@ -30,13 +30,14 @@ import math
 import os
 import tempfile
 import time
+import tomllib
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 import xarray as xr
 
-from bedload.case import Case, as_case, load_case
+from bedload.case import Case, as_case, case_from_dict, load_case
 from bedload.coarse import SliceGrid
 from bedload.coarse.kernels import DeviceProfiles
 from bedload.console import LogLike, ProgressLike, RunBar, RunLog, check_log, check_progress, stderr_line, wants_bar
@@ -135,6 +136,9 @@ class CoupledSimulation:
         if case is None and not resume:
             raise InputError("case: a case is needed (a Case, a case-file path or a dict), or resume=True")
         case = None if case is None else as_case(case)
+        if case is not None and case.numerics.replicas > 1:
+            raise InputError(f"numerics.replicas: a CoupledSimulation is one run (got {case.numerics.replicas} "
+                             "replicas); run replicas with bedload.run or `bedload run --replicas`")
         device = check_device(device)
         tmp = None
         if out is None:
@@ -226,7 +230,9 @@ class CoupledSimulation:
     def _restore(self, case: Case, state: dict[str, np.ndarray], device: str) -> None:
         from bedload.dem import ParticleSystem
 
-        if str(state["case/toml"]) != case.to_toml():
+        if "control/water_depth" in state:        # a Shields target: the depth the controller had set
+            case = case.with_updates(channel={"water_depth": float(state["control/water_depth"])})
+        if case_from_dict(tomllib.loads(str(state["case/toml"])), source="checkpoint") != case:
             raise InputError("resume: the case differs from the one the checkpoint was written with")
         dem_state = {k.removeprefix("dem/"): v for k, v in state.items() if k.startswith("dem/")}
         system = ParticleSystem.from_state(dem_params(case), dem_state, device=device)
@@ -274,6 +280,37 @@ class CoupledSimulation:
         log(f"fluid spun up over the still bed: surface velocity {self.column.u[-1]:.3f} m/s, "
             f"Shields number {theta:.3f}")
 
+    def set_water_depth(self, depth_d: float) -> None:
+        """Move the free surface to ``depth_d`` particle diameters above the nominal bed top, between two
+        fluid periods (the Shields controller of the spin-up, :class:`bedload.coupling.operations.ShieldsControl`).
+
+        The fluid column, the slices and the fluid-force arrays are rebuilt on the new height. The fluid
+        starts from its steady state over the grains as the last fluid update saw them (phi, the drag
+        coefficient beta and the grains' effective velocity carried over by interpolation, nothing above the
+        old surface): a deeper column takes many seconds to accelerate from rest, and a controller that
+        measured theta during that lag would overshoot. The case becomes the same case with the new depth."""
+        case = self.case.with_updates(channel={"water_depth": float(depth_d)})
+        old = self.column
+        column = FluidColumn.from_case(case)
+        if column.height <= self.case.bed_top + self.case.d:
+            raise InputError(f"channel.water_depth: {depth_d:.4g} d puts the free surface below the bed top + d")
+        column.u = np.interp(column.z, old.z, old.u)
+        phi_nodes = np.interp(column.z, old.z, self._phi_nodes, right=0.0)
+        if "beta_nodes" in self.last:
+            beta_old, drag_old = self.last["beta_nodes"], self.last["drag_density_nodes"]
+            v_old = np.where(beta_old > 0, old.u - drag_old / np.where(beta_old > 0, beta_old, 1.0), 0.0)
+            beta = np.interp(column.z, old.z, beta_old, right=0.0)
+            column.steady(phi=phi_nodes, beta=beta, vp=np.interp(column.z, old.z, v_old, right=0.0))
+        self.system.remove_force_hook(self._fluid_force_hook)
+        self.case, self.column = case, column
+        d = case.d
+        lx, ly = case.cell_size
+        self.grid = SliceGrid.from_bounds(0.0, column.height, case.numerics.slice_thickness * d, lx, ly)
+        self.transfer = ProfileTransfer(self.grid, column.z)
+        self.profiles = DeviceProfiles(self.grid, self.device)
+        self._phi_nodes = phi_nodes
+        self._setup_fluid_forces()
+
     # --- fluid forces on the grains -----------------------------------------------------------------
     def _setup_fluid_forces(self):
         s = self.system
@@ -302,7 +339,7 @@ class CoupledSimulation:
             wp.launch(self._kernels.fluid_force, dim=system.n, device=self.device,
                       inputs=[system.positions, system.velocities, self._u_dev, self._hindrance_dev, *args,
                               system.external_force, self._node_drag, self._node_coefficient])
-        s.add_force_hook(hook)
+        self._fluid_force_hook = s.add_force_hook(hook)
 
     def _upload_fluid(self):
         self._u_dev.assign(wp.array(self.column.u, dtype=self._real, device=self.device))
@@ -612,6 +649,8 @@ class CoupledSimulation:
                 name = self._checkpoint_name(operation)
                 out.update({f"ops/{name}/{k}": np.asarray(v) for k, v in kept.items()})
         out["case/toml"] = np.array(self.case.to_toml())
+        if self.case.channel.shields is not None:
+            out["control/water_depth"] = np.array(self.case.channel.water_depth)
         return out
 
     def save_checkpoint(self, failed: bool = False) -> Path | None:
@@ -629,21 +668,6 @@ class CoupledSimulation:
     @property
     def system_fixed(self) -> np.ndarray:
         return self.system.fixed.numpy().astype(bool)
-
-
-def run(case: Case | dict | str | os.PathLike | None, out: str | os.PathLike | None = None, device: str = "cpu",
-        duration: float | None = None, *, until: float | None = None, resume: bool = False,
-        progress: ProgressLike = "auto", log: LogLike = None) -> RunResult:
-    """Run the coupled DEM-fluid simulation of ``case`` (bed deposition, fluid spin-up, coupled run to the
-    steady state, time averaging) and return ``(profiles, timeseries)`` as xarray Datasets with units.
-
-    Same as ``bedload run CASE --out OUT``; the arguments are those of :class:`CoupledSimulation`
-    (``out=None``: a temporary directory, nothing kept on disk; ``duration``: averaging duration in s;
-    ``until``: stop at this simulated time in s, profiles None if the averaging is not complete).
-    """
-    with CoupledSimulation(case, out, device=device, duration=duration, resume=resume, progress=progress,
-                           log=log) as sim:
-        return sim.run(until=until)
 
 
 def _quiet(line: str) -> None:
