@@ -1,7 +1,8 @@
 """The Shields controller of the spin-up (bedload.coupling.operations.ShieldsControl): on a fake run whose
 theta is a known function of the water depth (plus noise), it reaches the target within the tolerance and
-freezes the depth, lengthens its window when theta is too noisy to tell, and stops a target out of reach
-with its state saved. One real tiny run checks the column rebuild and the outputs."""
+holds the depth, corrects it again when theta drifts away (as a bed still adjusting makes it), lengthens
+its window when theta is too noisy to tell, and stops a target out of reach with its state saved; the
+steady-state test waits for it."""
 
 import numpy as np
 import pytest
@@ -18,9 +19,10 @@ BASE = {"name": "ctl", "channel": {"cell_length": 4, "cell_width": 4, "mobile_la
 class FakeRun:
     """What the controller reads and moves: period, time, series, case, set_water_depth, log, checkpoint."""
 
-    def __init__(self, shields, theta_of_depth, noise=0.0, seed=0):
+    def __init__(self, shields, theta_of_depth, noise=0.0, seed=0, **numerics):
         data = {k: dict(v) if isinstance(v, dict) else v for k, v in BASE.items()}
         data["channel"]["shields"] = shields
+        data["numerics"].update(numerics)
         self.case = load_case(data)
         self.theta_of_depth, self.noise = theta_of_depth, noise
         self.rng = np.random.default_rng(seed)
@@ -50,48 +52,71 @@ class FakeRun:
         control.act(self)
 
 
-def run_until_frozen(run, control, periods=3000):
+def run_until_holding(run, control, periods=3000):
     for _ in range(periods):
         run.step(control)
-        if not control.controlling:
+        if control.holding:
             return
-    raise AssertionError("the controller never froze the depth")
+    raise AssertionError("the controller never held the target")
 
 
-def test_reaches_the_target_within_the_tolerance_and_freezes_the_depth():
+def test_reaches_the_target_within_the_tolerance_and_holds_the_depth():
     theta = lambda depth: 0.025 * (depth - 1.5)            # noqa: E731 - theta grows with the depth
     run = FakeRun(0.30, theta, noise=0.01)
     control = ShieldsControl(run)
     run.operations.append(control)
-    run_until_frozen(run, control)
+    run_until_holding(run, control)
     depth = run.case.channel.water_depth
     assert theta(depth) == pytest.approx(0.30, rel=0.02)   # the true theta at the frozen depth
     assert abs(control.history[-1][2] - 0.30) <= 0.01 * 0.30
-    assert any("frozen at" in line for line in run.lines)
-    assert len(control.history) <= 12 and control.frozen_at == run.period
-    frozen = depth
-    for _ in range(200):                                    # frozen: the depth no longer moves
+    assert any("holds within 1%" in line for line in run.lines)
+    assert len(control.history) <= 40 and control.moved_at < run.period
+    held = depth
+    for _ in range(500):                                    # holding: the depth no longer moves
         run.step(control)
-    assert run.case.channel.water_depth == frozen
+    assert run.case.channel.water_depth == held and control.holding
 
 
-def test_a_noisy_theta_lengthens_the_window_before_deciding():
-    theta = lambda depth: 0.025 * (depth - 1.5)            # noqa: E731
-    run = FakeRun(0.30, theta, noise=0.15)                  # 15 % per-period noise: 0.5 s windows cannot tell 1 %
+def test_a_theta_that_drifts_after_holding_is_corrected_again():
+    """The bed under a new depth keeps adjusting: theta drifts by 5 % after the target was first held."""
+    drift = {"factor": 1.0}
+    theta = lambda depth: 0.025 * (depth - 1.5) * drift["factor"]   # noqa: E731
+    run = FakeRun(0.30, theta, noise=0.0)
     control = ShieldsControl(run)
-    first = control.window
-    run_until_frozen(run, control, periods=200000)
-    assert control.window > first and any("window lengthened" in line for line in run.lines)
-    assert theta(run.case.channel.water_depth) == pytest.approx(0.30, rel=0.03)
+    run_until_holding(run, control)
+    first = run.case.channel.water_depth
+    drift["factor"] = 0.95                                  # the bed settles: the same depth now gives less
+    for _ in range(1000):
+        run.step(control)
+    assert control.holding and run.case.channel.water_depth > first
+    assert theta(run.case.channel.water_depth) == pytest.approx(0.30, rel=0.01)
+
+
+def test_noise_alone_does_not_move_the_depth():
+    """At the right depth, theta with 15 % per-period noise (and so a few per cent per batch): the
+    controller averages more batches instead of chasing the noise."""
+    theta = lambda depth: 0.30 * (depth - 1.5) / 4.5        # noqa: E731 - the target at the first depth, 6 d
+    run = FakeRun(0.30, theta, noise=0.15, max_spinup_duration=200)
+    control = ShieldsControl(run)
+    run_until_holding(run, control, periods=20000)
+    for _ in range(5000):
+        run.step(control)
+    assert run.case.channel.water_depth == 6.0 and control.holding
+    assert not any("water depth ->" in line for line in run.lines)
 
 
 def test_a_target_out_of_reach_stops_with_the_state_saved():
-    run = FakeRun(0.9, lambda depth: 0.05, noise=0.0)       # theta does not respond: the depth runs away
+    run = FakeRun(0.9, lambda depth: 0.05, noise=0.0, max_spinup_duration=1000)   # theta does not respond
     control = ShieldsControl(run)
     with pytest.raises(SimulationError, match=r"channel.shields = 0.9 out of reach: .*leaves \[2, 10000\] d"):
         for _ in range(100000):
             run.step(control)
     assert run.saved == 1
+    slow = FakeRun(0.9, lambda depth: 0.05, noise=0.0)      # 30 s of spin-up: not held by then
+    control = ShieldsControl(slow)
+    with pytest.raises(SimulationError, match=r"out of reach: theta did not hold within 1% by numerics.max_spinup"):
+        for _ in range(100000):
+            slow.step(control)
 
 
 def test_the_steady_state_test_waits_for_the_freeze_and_the_state_round_trips():
@@ -102,13 +127,17 @@ def test_the_steady_state_test_waits_for_the_freeze_and_the_state_round_trips():
     steady = SteadyState(run)
     run.series.update(qs_star=[], time=[])
     run.steady_reached, run.averaging_start = False, None
-    for _ in range(60):
+    for _ in range(5000):
         run.step(control)
         run.series["qs_star"].append(1.0)
         run.series["time"].append(run.time)
         steady.act(run)
-        assert run.phase == "spinup" or not control.controlling
+        if run.phase == "averaging":
+            break
+        assert not (control.holding and run.period - control.moved_at >= 2 * steady.window)
+    assert run.phase == "averaging" and control.holding          # steady only once the depth held two windows
+    assert run.averaging_start - control.moved_at >= 2 * steady.window
     copy = ShieldsControl(run)
     copy.restore(control.state())
-    assert copy.history == control.history and copy.window == control.window
-    assert copy.controlling == control.controlling and copy.frozen_at == control.frozen_at
+    np.testing.assert_array_equal(np.array(copy.history), np.array(control.history))
+    assert copy.holding == control.holding and copy.moved_at == control.moved_at

@@ -127,11 +127,11 @@ class Numerics(_Section):
     burst_check_start: Time = Field(1.0, ge=0, le=1e7, description="coupled time after which the Shields "
                                     "bound applies (s): the first fraction of a second after the spin-up is a "
                                     "transient in which the fluid decelerates while the grains start moving")
-    shields_window: Time = Field(1.0, gt=0, le=1e5, description="with a Shields target: the first averaging "
-                                 "window of the depth controller (s); it doubles while the window's standard "
-                                 "error of theta exceeds half the tolerance")
-    shields_tolerance: float = Field(0.01, gt=0, le=0.5, description="with a Shields target: the depth is "
-                                     "frozen once the window mean of theta is within this fraction of it (-)")
+    shields_window: Time = Field(1.0, gt=0, le=1e5, description="with a Shields target: the batch of the "
+                                 "depth controller (s): it decides once a batch, from the spread of the batch "
+                                 "means of theta since the depth was last set")
+    shields_tolerance: float = Field(0.01, gt=0, le=0.5, description="with a Shields target: the depth holds "
+                                     "while the mean of theta is within this fraction of it (-)")
     shields_gain: float = Field(0.8, gt=0, le=1.0, description="with a Shields target: damping of the depth "
                                 "update H <- H (target / theta)^gain, each step limited to a factor 1.25 (-)")
 

@@ -52,6 +52,8 @@ def fake_world(monkeypatch, reach, calls):
 
 
 def spec_of(shields, **execution):
+    """A run of a campaign made the old way (shields_control = false: the EE depth imposed, corrected once)."""
+    execution = {"shields_control": False, **execution}
     campaign = parse_campaign({**BASE, "execution": execution, "runs": [{"name": "r", "shields": shields}]})
     return _spec_payload(campaign.runs[0], campaign)
 
@@ -135,7 +137,7 @@ def test_a_real_tiny_run_is_corrected_and_summary_says_so(tmp_path):
     path.write_text('[base]\nname = "tiny"\n[base.channel]\ncell_length = 4\ncell_width = 4\nmobile_layers = 3\n'
                     'water_depth = 6\n[base.numerics]\nmax_spinup_duration = "0.2 s"\naveraging_duration = "0.2 s"\n'
                     'sample_period = "0.05 s"\ncheckpoint_period = "0.1 s"\n'
-                    '[execution]\nshields_tolerance = 0.01\n[[runs]]\nname = "t"\nshields = 0.3\n')
+                    '[execution]\nshields_control = false\nshields_tolerance = 0.01\n[[runs]]\nname = "t"\nshields = 0.3\n')
     summary = execute_campaign(path, tmp_path / "out", workers=1)
     with open(tmp_path / "out" / "summary.csv", newline="") as handle:
         row = next(csv.DictReader(handle))
@@ -148,3 +150,18 @@ def test_a_real_tiny_run_is_corrected_and_summary_says_so(tmp_path):
     case = tomllib.loads((tmp_path / "out" / "runs" / "t" / "case.toml").read_text())
     assert case["channel"]["water_depth"] == pytest.approx(float(row["water_depth_d"]), rel=1e-5)
     assert math.isfinite(float(row["qs_star"]))
+
+
+def test_with_shields_control_the_run_holds_its_target_and_is_never_made_twice(tmp_path, monkeypatch):
+    """The default: the case carries channel.shields and the EE depth as first guess; a run that reached
+    another theta is done, not corrected (its own controller is what holds the target)."""
+    calls = []
+    fake_world(monkeypatch, lambda depth: 0.8 * depth / 30.0, calls)   # reaches 20 % below its target
+    campaign = parse_campaign({**BASE, "runs": [{"name": "r", "shields": 0.3}]})
+    assert campaign.shields_control and campaign.correction_tolerance is None
+    spec = _spec_payload(campaign.runs[0], campaign)
+    row = execute_run(spec, str(tmp_path))
+    assert row["status"] == "done" and len(calls) == 1 and row["depth_corrected"] == "false"
+    case = tomllib.loads((tmp_path / "runs" / "r" / "input.toml").read_text())
+    assert case["channel"]["shields"] == 0.3 and case["channel"]["water_depth"] == pytest.approx(9.0)
+    assert row["water_depth_d_first"] == pytest.approx(9.0)            # the EE guess the controller started from

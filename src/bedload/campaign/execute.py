@@ -1,9 +1,16 @@
 """One campaign run as a Dask task: choose the water depth (EE model) for a Shields target, run or resume
 the coupled simulation in ``DIR/runs/<name>/``, and return the run's summary row.
 
-**Shields targets that are met.** The EL run reaches its own Shields number, which differs from the EE
-model's by some per cent to tens of per cent. When a run with a target misses it by more than the
-campaign's ``shields_tolerance`` (default 5 %, relative), its water depth above the bed is corrected once
+**Shields targets that are met.** With ``execution.shields_control`` (the default) a run with a target
+holds it itself: its case carries ``channel.shields`` and the EE depth as the first guess, and its
+spin-up moves the free surface until theta holds the target (:class:`bedload.coupling.operations.
+ShieldsControl`); the summary's ``water_depth_d`` is the depth it chose, ``water_depth_d_first`` the EE
+guess. No run is made twice.
+
+Without it (``shields_control = false``, the way of campaigns made before) the EL run reaches its own Shields
+number, which differs from the EE model's by some per cent to tens of per cent. When a run with a target
+misses it by more than the campaign's ``shields_tolerance`` (default 5 %, relative), its water depth above
+the bed is corrected once
 from what it reached, h_2 = h_1 theta_target / theta_1 (theta scales with the depth-slope product; the
 factor is kept in [1/3, 3]), and the run is made again from a fresh bed at that depth. The first attempt
 is kept in ``RUN/attempt1/``; ``RUN/target.json`` and the summary row record ``shields_first``,
@@ -112,7 +119,9 @@ def read_run_row(out_dir: Path, spec: dict[str, Any]) -> dict[str, Any]:
             row["wall_time_s"] = float(row["wall_time_s"]) + float(first["wall_time_s"])
         if not target.get("depth_corrected"):
             row.setdefault("shields_first", row["shields"])
-            row.setdefault("water_depth_d_first", row.get("water_depth_d"))
+            # the first depth: the EE guess the controller started from (shields_control), else the run's own
+            row.setdefault("water_depth_d_first", target.get("water_depth_d") if target.get("shields_control")
+                           else row.get("water_depth_d"))
         if needs_correction(spec, row, target):
             row["status"] = STATUS_PENDING
             row["error"] = (f"theta {row['shields']:.4g} misses the target {spec['shields_target']:g} by more than "
@@ -172,9 +181,13 @@ def prepare_case(spec: dict[str, Any], rdir: Path, rtol: float) -> Path:
 
         started = time.perf_counter()
         depth, solution = water_depth_for_shields(case, float(target), rtol=rtol)
-        case = case.with_updates(channel={"water_depth": float(depth)})
+        channel = {"water_depth": float(depth)}
+        if spec.get("shields_control", False):
+            channel["shields"] = float(target)   # the run holds its target; the EE depth is the first guess
+        case = case.with_updates(channel=channel)
         info.update(water_depth_d=float(depth), ee_shields=float(solution.shields),
-                    ee_qs_star=float(solution.qs_star), ee_seconds=time.perf_counter() - started)
+                    ee_qs_star=float(solution.qs_star), ee_seconds=time.perf_counter() - started,
+                    shields_control=bool(spec.get("shields_control", False)))
     else:
         info.update(water_depth_d=case.channel.water_depth)
     rdir.mkdir(parents=True, exist_ok=True)

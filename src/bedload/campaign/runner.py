@@ -120,7 +120,8 @@ def _spec_payload(spec: RunSpec, campaign: Campaign | None = None) -> dict[str, 
     tolerance (None: no correction)."""
     payload = spec.to_dict()
     if campaign is not None:
-        payload["shields_tolerance"] = campaign.shields_tolerance if campaign.depth_correction else None
+        payload["shields_tolerance"] = campaign.correction_tolerance
+        payload["shields_control"] = campaign.shields_control
     return payload
 
 
@@ -218,7 +219,8 @@ def execute_campaign(campaign_file, out_dir, scheduler=None, workers: int | None
     write_text(out / "campaign.toml", Path(campaign_file).read_text())
     payload = {"name": campaign.name, "description": campaign.description, "source": str(campaign_file),
                "device": device, "resources": resources,
-               "shields_tolerance": campaign.shields_tolerance if campaign.depth_correction else None, "runs": [_spec_payload(r) for r in campaign.runs]}
+               "shields_tolerance": campaign.correction_tolerance, "shields_control": campaign.shields_control,
+               "runs": [_spec_payload(r) for r in campaign.runs]}
     write_text(out / "campaign.json", json.dumps(payload, indent=1) + "\n")
     columns = summary_columns(campaign)
     rows: dict[str, dict[str, Any]] = {}

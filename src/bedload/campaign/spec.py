@@ -102,10 +102,13 @@ class Execution(_Model):
     resources: dict[str, float] = Field(default_factory=dict, description="Dask resources each run needs, "
                                         "e.g. {GPU = 1}")
     targeting_rtol: float = Field(0.005, gt=0, le=0.2, description="relative tolerance of the EE Shields targeting")
-    shields_tolerance: float = Field(0.05, gt=0, le=1.0, description="relative miss of the reached Shields number "
-                                     "beyond which a run's water depth is corrected once")
-    depth_correction: bool = Field(True, description="correct the water depth once when the reached Shields number "
-                                   "misses its target by more than shields_tolerance")
+    shields_control: bool = Field(True, description="runs with a Shields target move their own free surface "
+                                  "during the spin-up until they hold it (channel.shields; the EE depth is the "
+                                  "first guess); false: the EE depth is imposed, corrected once after a miss")
+    shields_tolerance: float = Field(0.05, gt=0, le=1.0, description="without shields_control: relative miss of the "
+                                     "reached Shields number beyond which a run's water depth is corrected once")
+    depth_correction: bool = Field(True, description="without shields_control: correct the water depth once when "
+                                   "the reached Shields number misses its target by more than shields_tolerance")
 
     @field_validator("resources")
     @classmethod
@@ -170,6 +173,13 @@ class Campaign:
     targeting_rtol: float = 0.005
     shields_tolerance: float = 0.05
     depth_correction: bool = True
+    shields_control: bool = True
+
+    @property
+    def correction_tolerance(self) -> float | None:
+        """The miss beyond which a finished run is made again at a corrected depth (None: never; with
+        shields_control the runs hold their target themselves)."""
+        return self.shields_tolerance if (self.depth_correction and not self.shields_control) else None
 
     def run(self, name: str) -> RunSpec:
         return next(r for r in self.runs if r.name == name)
@@ -334,7 +344,8 @@ def parse_campaign(data: dict[str, Any], source: str = "campaign", root: Path | 
                     device=spec.execution.device, resources=dict(spec.execution.resources),
                     targeting_rtol=spec.execution.targeting_rtol,
                     shields_tolerance=spec.execution.shields_tolerance,
-                    depth_correction=spec.execution.depth_correction)
+                    depth_correction=spec.execution.depth_correction,
+                    shields_control=spec.execution.shields_control)
 
 
 def load_campaign(path: str | Path) -> Campaign:

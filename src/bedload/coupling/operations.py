@@ -59,12 +59,13 @@ class SteadyState(Operation):
             return
         steady = False
         control = shields_control(sim)
-        settled = sim.period - (control.frozen_at if control else 0)   # periods since the depth last moved
-        if settled >= 2 * self.window and len(sim.series["time"]) >= 2 * self.window:
+        settled = sim.period - (control.moved_at if control else 0)    # periods since the depth last moved
+        holding = control is None or control.holding
+        if holding and settled >= 2 * self.window and len(sim.series["time"]) >= 2 * self.window:
             qs = np.asarray(sim.series["qs_star"])
             theta = np.asarray(sim.series["shields"])
             steady = not (self.drifting(qs, self.qs_floor) or self.drifting(theta, 1e-3))
-        if steady or (sim.period >= self.max_periods and not (control and control.controlling)):
+        if steady or (sim.period >= self.max_periods and holding):
             sim.phase = "averaging"
             sim.averaging_start = sim.period
             sim.steady_reached = steady
@@ -73,79 +74,91 @@ class SteadyState(Operation):
 
 
 class ShieldsControl(Operation):
-    """With a Shields target (``channel.shields``), adjusts the free surface during the spin-up until the run
+    """With a Shields target (``channel.shields``), moves the free surface during the spin-up until the run
     holds theta = max R_xz / ((rho_p - rho_f) g d) within ``numerics.shields_tolerance`` of the target.
 
-    Every window (first ``numerics.shields_window`` s, the first one from ``numerics.burst_check_start`` on)
-    it takes the mean of theta over the window and its block standard error. Where theta could be within the
-    tolerance but the error exceeds half of it, the window is too short for theta's own fluctuations: it
-    doubles and nothing moves. Within tolerance and precise, the depth is frozen and the spin-up goes on as
-    without a target (the steady-state test then needs two windows after the freeze). Otherwise the water
-    depth H above the bed top becomes H (target / theta)^gain (``numerics.shields_gain``;
-    theta grows about linearly with H, the depth-slope product), each step limited to a factor 1.25. A depth
-    that would leave [2 d, 1e4 d], or a controller still at work at ``numerics.max_spinup_duration``, stops
-    the run with a one-line message, its state saved (``failed_checkpoint.npz``).
+    At each water depth it averages theta from one batch (``numerics.shields_window``, 1 s) after the depth
+    was set (the bed takes that long to feel the new flow) and, every batch, compares the running mean m
+    with the target, with the standard error of m from the spread of the batch means (theta fluctuates on
+    time scales of a second: the error of one batch's own samples would be optimistic). Then:
+
+    - *off*: |m - target| > tolerance + 2 errors (at least three batches): the water depth H above the bed
+      top becomes H (target / m)^gain (``numerics.shields_gain``; theta grows about linearly with H, the
+      depth-slope product), each step limited to a factor 1.25; the averaging starts afresh;
+    - *holding*: |m - target| <= tolerance (at least three batches): the depth stays;
+    - otherwise it cannot tell yet and keeps averaging at this depth.
+
+    It keeps watching through the whole spin-up (a bed under a new depth adjusts for seconds and theta
+    drifts with it), so a depth that held is moved again if theta leaves it. The steady-state test
+    (:class:`SteadyState`) starts the averaging only while the controller holds and the depth has not moved
+    for two steady windows; the depth is then kept. A depth that would leave [2 d, 1e4 d], or a controller
+    not holding at ``numerics.max_spinup_duration``, stops the run with a one-line message, its state saved
+    (``failed_checkpoint.npz``).
     """
 
     STEP_LIMIT = 1.25
     DEPTH_BOUNDS = (2.0, 1e4)      # water depth above the nominal bed top (d)
+    MIN_BATCHES = 3
 
     def __init__(self, sim):
         n = sim.case.numerics
         self.target = float(sim.case.channel.shields)
-        self.window = periods_in(n.shields_window, n.fluid_period)
+        self.batch = periods_in(n.shields_window, n.fluid_period)
         self.trigger = Periodic(1)
         self.tolerance = n.shields_tolerance
         self.gain = n.shields_gain
         self.max_periods = periods_in(n.max_spinup_duration, n.fluid_period)
-        self.start = periods_in(n.burst_check_start, n.fluid_period)   # the first window skips the start-up
-        # transient (the fluid decelerates while the grains start moving)
-        self.controlling = True        # False once the depth is frozen
-        self.frozen_at = 10**12        # period of the freeze (the steady-state test counts from there)
-        self.history: list[tuple[float, float, float, float]] = []   # (t, H/d, theta mean, its stderr)
+        # the first averaging skips the start-up transient (the fluid decelerates while the grains start moving)
+        self.moved_at = periods_in(n.burst_check_start, n.fluid_period)   # period of the last depth change
+        self.holding = False           # the last verdict
+        self.history: list[tuple[float, float, float, float]] = []   # (t, H/d, running mean of theta, its error)
+
+    @property
+    def controlling(self) -> bool:
+        """Whether the target is not (yet) held."""
+        return not self.holding
 
     def state(self):
-        return {"history": np.array(self.history, dtype=float).reshape(-1, 4), "window": np.array(self.window),
-                "start": np.array(self.start), "controlling": np.array(self.controlling),
-                "frozen_at": np.array(self.frozen_at)}
+        return {"history": np.array(self.history, dtype=float).reshape(-1, 4),
+                "moved_at": np.array(self.moved_at), "holding": np.array(self.holding)}
 
     def restore(self, state):
         self.history = [tuple(row) for row in np.asarray(state["history"], dtype=float)]
-        self.window, self.start = int(state["window"]), int(state["start"])
-        self.controlling, self.frozen_at = bool(state["controlling"]), int(state["frozen_at"])
+        self.moved_at, self.holding = int(state["moved_at"]), bool(state["holding"])
 
     def act(self, sim):
-        if not self.controlling or sim.phase != "spinup" or sim.period - self.start < self.window:
+        since = sim.period - self.moved_at - self.batch        # periods averaged at this depth
+        if sim.phase != "spinup" or since < self.batch or since % self.batch:
             return
         from bedload.coarse import block_average
 
-        theta = np.asarray(sim.series["shields"][self.start:])
-        mean, stderr = block_average(theta, max(1, self.window // 10))
+        theta = np.asarray(sim.series["shields"][-since:])
+        mean, stderr = block_average(theta, self.batch)
+        batches = since // self.batch
         depth = sim.case.channel.water_depth
         self.history.append((sim.time, depth, float(mean), float(stderr)))
         allowed = self.tolerance * self.target
         off = abs(mean - self.target)
-        if off <= allowed + 2.0 * stderr and stderr > 0.5 * allowed:
-            self.window *= 2             # too noisy to tell: theta fluctuates more than the tolerance
-            sim.log(f"t = {sim.time:.2f} s: Shields control: theta = {mean:.4f} +- {stderr:.4f} over the window; "
-                    f"window lengthened to {self.window * sim.fluid_period:.3g} s")
-        elif off <= allowed:
-            self.controlling, self.frozen_at = False, sim.period
-            sim.log(f"t = {sim.time:.2f} s: Shields control: theta = {mean:.4f} +- {stderr:.4f} holds the target "
-                    f"{self.target:.4g} within {self.tolerance:.0%}; water depth frozen at {depth:.4g} d")
-        else:
+        said = (f"t = {sim.time:.2f} s: Shields control: theta = {mean:.4f} +- {stderr:.4f} over {batches} s at "
+                f"{depth:.4g} d (target {self.target:.4g})")
+        if batches >= self.MIN_BATCHES and off > allowed + 2.0 * stderr:
             factor = min(max((self.target / max(mean, 1e-12)) ** self.gain, 1 / self.STEP_LIMIT), self.STEP_LIMIT)
             new = depth * factor
             low, high = self.DEPTH_BOUNDS
             if not (low <= new <= high):
                 self._fail(sim, f"the water depth it needs ({new:.3g} d) leaves [{low:g}, {high:g}] d")
             sim.set_water_depth(new)
-            sim.log(f"t = {sim.time:.2f} s: Shields control: theta = {mean:.4f} +- {stderr:.4f}, target "
-                    f"{self.target:.4g}: water depth {depth:.4g} -> {new:.4g} d")
-        self.start = sim.period
-        if self.controlling and sim.period >= self.max_periods:
-            self._fail(sim, f"theta did not settle within {self.tolerance:.0%} by numerics.max_spinup_duration "
-                            f"(last window: {mean:.4f} +- {stderr:.4f})")
+            self.holding, self.moved_at = False, sim.period
+            sim.log(f"{said}: water depth -> {new:.4g} d")
+        elif batches >= self.MIN_BATCHES and off <= allowed:
+            if not self.holding:
+                sim.log(f"{said}: holds within {self.tolerance:.0%}")
+            self.holding = True
+        else:
+            self.holding = False
+        if not self.holding and sim.period >= self.max_periods:
+            self._fail(sim, f"theta did not hold within {self.tolerance:.0%} by numerics.max_spinup_duration "
+                            f"(last: {mean:.4f} +- {stderr:.4f} at {depth:.4g} d)")
 
     def _fail(self, sim, why: str):
         path = sim.save_checkpoint(failed=True)
