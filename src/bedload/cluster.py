@@ -92,6 +92,27 @@ def worker_index(default: int = 0) -> int:
         return default
 
 
+def worker_name() -> str:
+    """The name of the Dask worker running this task, else the host name."""
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().name)
+    except Exception:  # noqa: BLE001 - not on a worker
+        import socket
+
+        return socket.gethostname()
+
+
+def resolve_device(device: str, gpu_count) -> str:
+    """``cuda:auto`` (a local GPU cluster) becomes ``cuda:<k>``, k the worker's index modulo ``gpu_count()``
+    (the visible GPUs); anything else is passed through (a ``dask worker --resources GPU=1`` started with
+    CUDA_VISIBLE_DEVICES set uses plain ``cuda``)."""
+    if device != "cuda:auto":
+        return device
+    return f"cuda:{worker_index() % max(gpu_count(), 1)}"
+
+
 def close_all(owned) -> None:
     """Close what :func:`open_client` opened (clients, clusters), ignoring errors on the way out."""
     for obj in owned:
@@ -101,4 +122,5 @@ def close_all(owned) -> None:
             pass
 
 
-__all__ = ["THREAD_ENV", "check_workers", "local_cluster", "open_client", "worker_index", "close_all"]
+__all__ = ["THREAD_ENV", "check_workers", "local_cluster", "open_client", "worker_index", "worker_name",
+           "resolve_device", "close_all"]

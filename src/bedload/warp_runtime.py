@@ -81,14 +81,23 @@ def cuda_available() -> bool:
     return wp.get_cuda_device_count() > 0
 
 
-def check_device(device: str) -> str:
-    """``device`` when it is "cpu", "cuda" or "cuda:N" and usable here; InputError (one line) otherwise."""
+def cuda_device_count() -> int:
+    """CUDA devices Warp sees here (0 where Warp or its driver cannot tell)."""
+    try:
+        return int(init_warp().get_cuda_device_count())
+    except Exception:  # noqa: BLE001 - no usable Warp CUDA: no GPU
+        return 0
+
+
+def check_device(device: str, local: bool = True) -> str:
+    """``device`` when it is "cpu", "cuda" or "cuda:N" and, with ``local``, usable here (a run on the workers
+    of a remote scheduler is checked there); InputError (one line) otherwise."""
     from bedload.errors import InputError
 
     if not isinstance(device, str) or not (device in ("cpu", "cuda") or
                                            (device.startswith("cuda:") and device[5:].isdigit())):
         raise InputError(f"device: must be 'cpu', 'cuda' or 'cuda:N' (got {device!r})")
-    if device.startswith("cuda") and not cuda_available():
+    if local and device.startswith("cuda") and not cuda_available():
         raise InputError(f"device: {device!r} asked for but Warp sees no CUDA device here (use device='cpu')")
     return device
 

@@ -27,14 +27,16 @@ from __future__ import annotations
 
 import json
 import math
-import socket
 import time
 import tomllib
 from pathlib import Path
 from typing import Any
 
 from bedload.case import case_from_dict
+from bedload.cluster import resolve_device as _resolve_device
+from bedload.cluster import worker_name
 from bedload.io.atomic import write_text
+from bedload.warp_runtime import cuda_device_count
 
 STATUS_DONE, STATUS_FAILED, STATUS_PENDING, STATUS_RUNNING = "done", "failed", "pending", "running"
 
@@ -140,31 +142,9 @@ def _one_line(error: BaseException) -> str:
     return f"{type(error).__name__}: {text}" if text else type(error).__name__
 
 
-def _worker_name() -> str:
-    try:
-        from distributed import get_worker
-
-        return str(get_worker().name)
-    except Exception:
-        return socket.gethostname()
-
-
 def resolve_device(device: str) -> str:
-    """``cuda:auto`` (the local GPU cluster) becomes ``cuda:<k>`` with k the worker's index modulo the number of
-    visible GPUs; anything else is passed through (a ``dask worker --resources GPU=1`` started with
-    CUDA_VISIBLE_DEVICES set uses plain ``cuda``)."""
-    if device != "cuda:auto":
-        return device
-    try:
-        from distributed import get_worker
-
-        index = int(get_worker().name)
-    except Exception:
-        index = 0
-    from bedload.warp_runtime import init_warp
-
-    count = max(init_warp().get_cuda_device_count(), 1)
-    return f"cuda:{index % count}"
+    """``cuda:auto`` -> ``cuda:<worker index modulo the GPUs>`` (:func:`bedload.cluster.resolve_device`)."""
+    return _resolve_device(device, cuda_device_count)
 
 
 def prepare_case(spec: dict[str, Any], rdir: Path, rtol: float) -> Path:
@@ -261,7 +241,7 @@ def execute_run(spec: dict[str, Any], out_dir: str, device: str = "cpu", rtol: f
 def _attempt(spec: dict[str, Any], out_dir: Path, rdir: Path, device: str, rtol: float) -> dict[str, Any]:
     """One simulation of the run in ``rdir`` (new, resumed, or the depth-corrected second attempt)."""
     started = time.perf_counter()
-    worker = _worker_name()
+    worker = worker_name()
     sim = None
     try:
         rdir.mkdir(parents=True, exist_ok=True)

@@ -33,6 +33,7 @@ from bedload.cluster import open_client as _open_client
 from bedload.case import case_from_dict
 from bedload.errors import InputError
 from bedload.io.atomic import write_text
+from bedload.warp_runtime import cuda_device_count
 
 from .execute import STATUS_DONE, STATUS_FAILED, STATUS_PENDING, execute_run, read_run_row
 from .spec import Campaign, RunSpec, load_campaign
@@ -173,20 +174,11 @@ def _check_options(device: str, workers: int | None, resources: dict | None) -> 
             raise InputError(f"resources: {key} must be > 0 (got {amount!r})")
 
 
-def _gpu_count() -> int:
-    try:
-        from bedload.warp_runtime import init_warp
-
-        return int(init_warp().get_cuda_device_count())
-    except Exception:
-        return 0
-
-
 def open_client(scheduler=None, workers: int | None = None, device: str = "cpu",
                 resources: dict[str, float] | None = None):
     """(client, owned objects to close, device string for the tasks): :func:`bedload.cluster.open_client`
     (the one way campaigns and replicas start or join workers) with the GPUs counted by Warp."""
-    return _open_client(scheduler, workers, device, resources, gpu_count=_gpu_count)
+    return _open_client(scheduler, workers, device, resources, gpu_count=cuda_device_count)
 
 
 def execute_campaign(campaign_file, out_dir, scheduler=None, workers: int | None = None,
@@ -209,7 +201,7 @@ def execute_campaign(campaign_file, out_dir, scheduler=None, workers: int | None
     _check_options(device, workers, resources)
     if device == "cuda" and scheduler is not None:
         resources.setdefault("GPU", 1)
-    if device == "cuda" and scheduler is None and _gpu_count() < 1:
+    if device == "cuda" and scheduler is None and cuda_device_count() < 1:
         raise InputError("--device cuda: no CUDA device visible on this machine (use --scheduler with GPU "
                          "workers, or --device cpu)")
     out = Path(out_dir)

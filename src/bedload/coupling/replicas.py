@@ -38,13 +38,13 @@ import numpy as np
 import xarray as xr
 
 from bedload.case import Case, as_case, load_case
-from bedload.cluster import check_workers, close_all, open_client, worker_index
+from bedload.cluster import check_workers, close_all, open_client, resolve_device, worker_name
 from bedload.console import LogLike, ProgressLike, RunLog, check_log, check_progress, line_sink, stderr_line, wants_bar
 from bedload.coupling.outputs import RunResult
 from bedload.errors import ConvergenceError, InputError, SimulationError
 from bedload.io.atomic import write_netcdf, write_text
 from bedload.units import check_seconds
-from bedload.warp_runtime import check_device
+from bedload.warp_runtime import check_device, cuda_device_count
 
 REPLICA_PREFIX = "replica_"
 
@@ -130,7 +130,7 @@ def run_replicas(case: Case | dict | str | os.PathLike | None, out: str | os.Pat
     check_log(log)
     check_workers(workers)
     duration = check_seconds("duration", duration)
-    device = _check_device(device, scheduler)
+    device = check_device(device, local=scheduler is None)
     tmp = None
     if out is None:
         if resume:
@@ -202,25 +202,6 @@ def _case_to_resume(given: Case | None, out: Path) -> Case:
     return case
 
 
-def _check_device(device: str, scheduler) -> str:
-    """A usable device here (local workers), or a well-formed one (the workers of a scheduler)."""
-    if scheduler is None:
-        return check_device(device)
-    if not isinstance(device, str) or not (device in ("cpu", "cuda") or
-                                           (device.startswith("cuda:") and device[5:].isdigit())):
-        raise InputError(f"device: must be 'cpu', 'cuda' or 'cuda:N' (got {device!r})")
-    return device
-
-
-def _gpu_count() -> int:
-    try:
-        from bedload.warp_runtime import init_warp
-
-        return int(init_warp().get_cuda_device_count())
-    except Exception:  # noqa: BLE001 - no Warp CUDA: no GPU
-        return 0
-
-
 def _execute(cases, dirs, todo, device, workers, scheduler, progress, run_log) -> None:
     """One Dask task per replica to run; SimulationError naming those that failed."""
     from distributed import as_completed
@@ -229,7 +210,7 @@ def _execute(cases, dirs, todo, device, workers, scheduler, progress, run_log) -
     local_device = device if scheduler is None and device in ("cpu", "cuda") else "cpu"
     if scheduler is None and device.startswith("cuda:") and workers is None:
         workers = 1                                   # one named GPU: one replica at a time unless asked
-    client, owned, task_device = open_client(scheduler, workers, local_device, None, gpu_count=_gpu_count,
+    client, owned, task_device = open_client(scheduler, workers, local_device, None, gpu_count=cuda_device_count,
                                              max_workers=len(todo))
     if local_device == "cpu":
         task_device = device                          # cpu, or cuda[:N] on the workers of a scheduler
@@ -279,24 +260,6 @@ def _report(progress, done: int, total: int, row: dict, what: str) -> None:
         stderr_line(f"{what}: {row['status']} ({done}/{total})")
 
 
-def _resolve_device(device: str) -> str:
-    """``cuda:auto`` (a local GPU cluster): worker k uses cuda:k (modulo the visible GPUs)."""
-    if device != "cuda:auto":
-        return device
-    return f"cuda:{worker_index() % max(_gpu_count(), 1)}"
-
-
-def _worker_name() -> str:
-    try:
-        from distributed import get_worker
-
-        return str(get_worker().name)
-    except Exception:  # noqa: BLE001 - not on a worker
-        import socket
-
-        return socket.gethostname()
-
-
 def run_replica(case: Case, directory: str, device: str = "cpu") -> dict[str, Any]:
     """One replica (a Dask task): skipped when ``directory/profiles.nc`` exists, resumed when its checkpoint
     does, else started. Returns a small dict (status, seed, wall time, worker, Qs*, theta, error); raises
@@ -304,14 +267,14 @@ def run_replica(case: Case, directory: str, device: str = "cpu") -> dict[str, An
     from bedload.coupling.simulation import CoupledSimulation
 
     path = Path(directory)
-    row: dict[str, Any] = {"seed": case.numerics.seed, "directory": directory, "worker": _worker_name()}
+    row: dict[str, Any] = {"seed": case.numerics.seed, "directory": directory, "worker": worker_name()}
     resume = (path / "checkpoint.npz").is_file()
     if (path / "profiles.nc").is_file():
         row.update(status="done", skipped=True)
     else:
         started = time.perf_counter()
         try:
-            with CoupledSimulation(case, path, device=_resolve_device(device), resume=resume, progress=False) as sim:
+            with CoupledSimulation(case, path, device=resolve_device(device, cuda_device_count), resume=resume, progress=False) as sim:
                 sim.run()
         except (InputError, ConvergenceError, SimulationError) as error:
             row.update(status="failed", error_type=type(error).__name__,
