@@ -141,3 +141,16 @@ def test_the_steady_state_test_waits_for_the_freeze_and_the_state_round_trips():
     copy.restore(control.state())
     np.testing.assert_array_equal(np.array(copy.history), np.array(control.history))
     assert copy.holding == control.holding and copy.moved_at == control.moved_at
+
+
+def test_a_theta_that_grows_faster_than_the_depth_is_met_without_oscillating():
+    """In a shallow flow theta grows faster than H: the secant sensitivity d ln theta / d ln H keeps the steps
+    from overshooting (theta = 0.3 (H / 9 d)^2: the depths climb to 9 d without passing it)."""
+    theta = lambda depth: 0.3 * (depth / 9.0) ** 2           # noqa: E731
+    run = FakeRun(0.30, theta, noise=0.0)
+    control = ShieldsControl(run)
+    run_until_holding(run, control)
+    depths = [h for _, h, _, _ in control.history]
+    assert np.all(np.diff(depths) >= 0) and abs(run.case.channel.water_depth / 9.0 - 1) < 0.006
+    assert control.sensitivity(depths[-1], control.history[-1][2]) == pytest.approx(2.0, rel=0.01)
+    assert len(set(depths)) <= 6

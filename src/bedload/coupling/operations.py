@@ -83,8 +83,9 @@ class ShieldsControl(Operation):
     time scales of a second: the error of one batch's own samples would be optimistic). Then:
 
     - *off*: |m - target| > tolerance + 2 errors (at least three batches): the water depth H above the bed
-      top becomes H (target / m)^gain (``numerics.shields_gain``; theta grows about linearly with H, the
-      depth-slope product), each step limited to a factor 1.25; the averaging starts afresh;
+      top becomes H (target / m)^(gain / s) (``numerics.shields_gain``; s = d ln theta / d ln H from the
+      last two depths, 1 before a second one: theta grows about as the depth-slope product, faster in a
+      shallow flow), each step limited to a factor 1.25; the averaging starts afresh;
     - *holding*: |m - target| <= tolerance (at least three batches): the depth stays;
     - otherwise it cannot tell yet and keeps averaging at this depth.
 
@@ -142,7 +143,8 @@ class ShieldsControl(Operation):
         said = (f"t = {sim.time:.2f} s: Shields control: theta = {mean:.4f} +- {stderr:.4f} over {batches} s at "
                 f"{depth:.4g} d (target {self.target:.4g})")
         if batches >= self.MIN_BATCHES and off > allowed + 2.0 * stderr:
-            factor = min(max((self.target / max(mean, 1e-12)) ** self.gain, 1 / self.STEP_LIMIT), self.STEP_LIMIT)
+            exponent = self.gain / self.sensitivity(depth, mean)
+            factor = min(max((self.target / max(mean, 1e-12)) ** exponent, 1 / self.STEP_LIMIT), self.STEP_LIMIT)
             new = depth * factor
             low, high = self.DEPTH_BOUNDS
             if not (low <= new <= high):
@@ -159,6 +161,22 @@ class ShieldsControl(Operation):
         if not self.holding and sim.period >= self.max_periods:
             self._fail(sim, f"theta did not hold within {self.tolerance:.0%} by numerics.max_spinup_duration "
                             f"(last: {mean:.4f} +- {stderr:.4f} at {depth:.4g} d)")
+
+    SENSITIVITY_RANGE = (0.5, 3.0)
+
+    def sensitivity(self, depth: float, mean: float) -> float:
+        """d ln(theta) / d ln(H) from the last mean at the previous depth and ``mean`` at ``depth`` (a secant),
+        in :attr:`SENSITIVITY_RANGE`; 1 (the depth-slope product) before a second depth. In a shallow flow
+        theta grows faster than H (a 19 % deeper column gave 28 % more theta at 3 d), and a step made for
+        sensitivity 1 overshoots."""
+        previous = [(h, m) for _, h, m, _ in self.history if h != depth]
+        if not previous or not (mean > 0 and previous[-1][1] > 0):
+            return 1.0
+        h0, m0 = previous[-1]
+        if abs(math.log(depth / h0)) < 1e-6:
+            return 1.0
+        low, high = self.SENSITIVITY_RANGE
+        return min(max(math.log(mean / m0) / math.log(depth / h0), low), high)
 
     def _fail(self, sim, why: str):
         path = sim.save_checkpoint(failed=True)
