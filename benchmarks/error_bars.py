@@ -61,6 +61,27 @@ def reblocked(timeseries: xr.Dataset, start: float, blocks_s: list[float], fluid
     return out
 
 
+def replicas_reblocked(directory: Path, blocks_s: list[float], fluid_period: float) -> dict:
+    """Each replica's averaged time series of theta and Qs* re-blocked with ``blocks_s`` (s): the mean block
+    standard error over sqrt(k), beside the replica-to-replica standard error of the means (one value per
+    fluid period, so the blocks here are of the per-period series, not of the profile samples)."""
+    out = {}
+    runs = sorted(directory.glob("replica_*"))
+    for name in ("shields", "qs_star"):
+        means, errors = [], {b: [] for b in blocks_s}
+        for run in runs:
+            with xr.open_dataset(run / "timeseries.nc", engine="h5netcdf") as ts:
+                start = float(ts.attrs["averaging_start"])
+                x = ts[name].values[ts["time"].values > start]
+            means.append(x.mean())
+            for b in blocks_s:
+                errors[b].append(block_average(x, max(1, int(round(b / fluid_period))))[1])
+        k = len(means)
+        out[name] = {"replica_stderr": float(np.std(means, ddof=1) / math.sqrt(k)),
+                     **{f"block {b:g} s": float(np.mean(errors[b]) / math.sqrt(k)) for b in blocks_s}}
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("case", type=Path)
@@ -76,7 +97,8 @@ def main(argv=None) -> int:
     pooled, _ = bedload.run(case, args.out / "replicas", progress=False, workers=args.workers,
                             resume=(args.out / "replicas" / "case.toml").is_file())
     record = {"case": str(args.case), "replicas": args.replicas, "averaging_s": args.averaging,
-              "block_duration_s": case.numerics.block_duration, "pooled": ratios(pooled)}
+              "block_duration_s": case.numerics.block_duration, "pooled": ratios(pooled),
+              "replicas_reblocked": replicas_reblocked(args.out / "replicas", args.block, case.numerics.fluid_period)}
     if args.long > 0:
         long_case = case.with_updates(numerics={"replicas": 1, "averaging_duration": args.long})
         resume = (args.out / "long" / "checkpoint.npz").is_file() and not (args.out / "long" / "profiles.nc").is_file()
