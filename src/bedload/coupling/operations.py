@@ -86,8 +86,8 @@ class ShieldsControl(Operation):
       top becomes H (target / m)^(gain / s) (``numerics.shields_gain``; s = d ln theta / d ln H from the
       last two depths, 1 before a second one: theta grows about as the depth-slope product, faster in a
       shallow flow), each step limited to a factor 1.25; the averaging starts afresh;
-    - *holding*: |m - target| <= tolerance (at least three batches): the depth stays;
-    - otherwise it cannot tell yet and keeps averaging at this depth.
+    - *holding*: |m - target| <= tolerance, and its error too (at least three batches): the depth stays;
+    - otherwise it cannot tell yet and keeps averaging at this depth (a noisy small cell takes longer).
 
     It keeps watching through the whole spin-up (a bed under a new depth adjusts for seconds and theta
     drifts with it), so a depth that held is moved again if theta leaves it. The steady-state test
@@ -140,8 +140,8 @@ class ShieldsControl(Operation):
         self.history.append((sim.time, depth, float(mean), float(stderr)))
         allowed = self.tolerance * self.target
         off = abs(mean - self.target)
-        said = (f"t = {sim.time:.2f} s: Shields control: theta = {mean:.4f} +- {stderr:.4f} over {batches} s at "
-                f"{depth:.4g} d (target {self.target:.4g})")
+        said = (f"t = {sim.time:.2f} s: Shields control: theta = {mean:.4f} +- {stderr:.4f} over "
+                f"{since * sim.fluid_period:.3g} s at {depth:.4g} d (target {self.target:.4g})")
         if batches >= self.MIN_BATCHES and off > allowed + 2.0 * stderr:
             exponent = self.gain / self.sensitivity(depth, mean)
             factor = min(max((self.target / max(mean, 1e-12)) ** exponent, 1 / self.STEP_LIMIT), self.STEP_LIMIT)
@@ -152,7 +152,7 @@ class ShieldsControl(Operation):
             sim.set_water_depth(new)
             self.holding, self.moved_at = False, sim.period
             sim.log(f"{said}: water depth -> {new:.4g} d")
-        elif batches >= self.MIN_BATCHES and off <= allowed:
+        elif batches >= self.MIN_BATCHES and off <= allowed and stderr <= allowed:
             if not self.holding:
                 sim.log(f"{said}: holds within {self.tolerance:.0%}")
             self.holding = True
