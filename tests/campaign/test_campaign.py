@@ -43,7 +43,7 @@ def smoke_dir(tmp_path_factory):
     root = tmp_path_factory.mktemp("campaign")
     out = root / "smoke"
     smoke = root / "smoke.toml"             # the smoke campaign with the EE depths imposed, no controller and no
-    text = SMOKE.read_text().replace('max_spinup_duration = "30 s"', 'max_spinup_duration = "0.5 s"')  # correction
+    text = SMOKE.read_text().replace('max_spinup_duration = "60 s"', 'max_spinup_duration = "0.5 s"')  # correction
     text = text.replace('averaging_duration = "12 s"', 'averaging_duration = "4 s"')
     assert 'max_spinup_duration = "0.5 s"' in text and 'averaging_duration = "4 s"' in text   # (both have their
     # own tests): the campaign mechanics, fast

@@ -82,11 +82,11 @@ class ShieldsControl(Operation):
     with the target, with the standard error of m from the spread of the batch means (theta fluctuates on
     time scales of a second: the error of one batch's own samples would be optimistic). Then:
 
-    - *off*: |m - target| > tolerance + 2 errors (at least three batches): the water depth H above the bed
+    - *off*: |m - target| > tolerance + its error (at least five batches): the water depth H above the bed
       top becomes H (target / m)^(gain / s) (``numerics.shields_gain``; s = d ln theta / d ln H from the
       last two depths, 1 before a second one: theta grows about as the depth-slope product, faster in a
       shallow flow), each step limited to a factor 1.25; the averaging starts afresh;
-    - *holding*: |m - target| <= tolerance, and its error too (at least three batches): the depth stays;
+    - *holding*: |m - target| <= tolerance, and its error too (at least five batches): the depth stays;
     - otherwise it cannot tell yet and keeps averaging at this depth (a noisy small cell takes longer).
 
     It keeps watching through the whole spin-up (a bed under a new depth adjusts for seconds and theta
@@ -99,7 +99,7 @@ class ShieldsControl(Operation):
 
     STEP_LIMIT = 1.25
     DEPTH_BOUNDS = (2.0, 1e4)      # water depth above the nominal bed top (d)
-    MIN_BATCHES = 3
+    MIN_BATCHES = 5
 
     def __init__(self, sim):
         n = sim.case.numerics
@@ -142,7 +142,7 @@ class ShieldsControl(Operation):
         off = abs(mean - self.target)
         said = (f"t = {sim.time:.2f} s: Shields control: theta = {mean:.4f} +- {stderr:.4f} over "
                 f"{since * sim.fluid_period:.3g} s at {depth:.4g} d (target {self.target:.4g})")
-        if batches >= self.MIN_BATCHES and off > allowed + 2.0 * stderr:
+        if batches >= self.MIN_BATCHES and off > allowed + stderr:
             exponent = self.gain / self.sensitivity(depth, mean)
             factor = min(max((self.target / max(mean, 1e-12)) ** exponent, 1 / self.STEP_LIMIT), self.STEP_LIMIT)
             new = depth * factor
