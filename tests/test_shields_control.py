@@ -114,9 +114,14 @@ def test_a_target_out_of_reach_stops_with_the_state_saved():
     assert run.saved == 1
     slow = FakeRun(0.9, lambda depth: 0.05, noise=0.0)      # 30 s of spin-up: not held by then
     control = ShieldsControl(slow)
-    with pytest.raises(SimulationError, match=r"out of reach: theta did not hold within 1% by numerics.max_spinup"):
-        for _ in range(100000):
-            slow.step(control)
+    for _ in range(3100):
+        slow.step(control)
+    assert control.gave_up and not control.holding          # the depth is kept, the averaging may start
+    assert any("not held within 1%" in line for line in slow.lines)
+    kept = slow.case.channel.water_depth
+    for _ in range(500):
+        slow.step(control)
+    assert slow.case.channel.water_depth == kept
 
 
 def test_the_steady_state_test_waits_for_the_freeze_and_the_state_round_trips():

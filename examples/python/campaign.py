@@ -1,6 +1,7 @@
 """A two-run campaign from Python: the same small bed at two target Shields numbers, run in parallel on
-a local Dask cluster (the water depth of each run is chosen by the Euler-Euler model), then Qs*(theta)
-of the runs against the EE prediction.
+a local Dask cluster (each run holds its target: the Euler-Euler model's water depth is the first guess,
+the run's spin-up moves the free surface until theta holds it), then Qs*(theta) of the runs against the EE
+prediction.
 
     python examples/python/campaign.py [OUT]           (default OUT = out/examples/campaign)
 
@@ -29,8 +30,11 @@ def main(out: Path) -> None:
         "base": {
             "name": "small",
             "channel": {"cell_length": 4, "cell_width": 4, "mobile_layers": 3},
-            "numerics": {"max_spinup_duration": "0.5 s", "averaging_duration": "1 s", "sample_period": "0.05 s",
-                         "block_duration": "0.5 s", "checkpoint_period": "1 s", "seed": 1},
+            "numerics": {"max_spinup_duration": "6 s", "averaging_duration": "1 s", "sample_period": "0.05 s",
+                         "block_duration": "0.5 s", "checkpoint_period": "1 s", "seed": 1,
+                         # the Shields controller of a short example: 0.25 s batches, 5 % tolerance
+                         "shields_window": "0.25 s", "burst_check_start": "0.25 s", "shields_tolerance": 0.05,
+                         "steady_window": "0.5 s"},
         },
         "product": {"shields": [0.15, 0.3]},
     }

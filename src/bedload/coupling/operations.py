@@ -60,7 +60,7 @@ class SteadyState(Operation):
         steady = False
         control = shields_control(sim)
         settled = sim.period - (control.moved_at if control else 0)    # periods since the depth last moved
-        holding = control is None or control.holding
+        holding = control is None or control.holding or control.gave_up
         if holding and settled >= 2 * self.window and len(sim.series["time"]) >= 2 * self.window:
             qs = np.asarray(sim.series["qs_star"])
             theta = np.asarray(sim.series["shields"])
@@ -92,9 +92,10 @@ class ShieldsControl(Operation):
     It keeps watching through the whole spin-up (a bed under a new depth adjusts for seconds and theta
     drifts with it), so a depth that held is moved again if theta leaves it. The steady-state test
     (:class:`SteadyState`) starts the averaging only while the controller holds and the depth has not moved
-    for two steady windows; the depth is then kept. A depth that would leave [2 d, 1e4 d], or a controller
-    not holding at ``numerics.max_spinup_duration``, stops the run with a one-line message, its state saved
-    (``failed_checkpoint.npz``).
+    for two steady windows; the depth is then kept. A depth that would leave [2 d, 1e4 d] stops the run with
+    a one-line message, its state saved (``failed_checkpoint.npz``); a target not held by
+    ``numerics.max_spinup_duration`` keeps the last depth, the averaging starts and the outputs say
+    ``shields_target_held = 0``.
     """
 
     STEP_LIMIT = 1.25
@@ -112,6 +113,7 @@ class ShieldsControl(Operation):
         # the first averaging skips the start-up transient (the fluid decelerates while the grains start moving)
         self.moved_at = periods_in(n.burst_check_start, n.fluid_period)   # period of the last depth change
         self.holding = False           # the last verdict
+        self.gave_up = False           # max_spinup_duration came before the target held
         self.history: list[tuple[float, float, float, float]] = []   # (t, H/d, running mean of theta, its error)
 
     @property
@@ -121,15 +123,17 @@ class ShieldsControl(Operation):
 
     def state(self):
         return {"history": np.array(self.history, dtype=float).reshape(-1, 4),
-                "moved_at": np.array(self.moved_at), "holding": np.array(self.holding)}
+                "moved_at": np.array(self.moved_at), "holding": np.array(self.holding),
+                "gave_up": np.array(self.gave_up)}
 
     def restore(self, state):
         self.history = [tuple(row) for row in np.asarray(state["history"], dtype=float)]
         self.moved_at, self.holding = int(state["moved_at"]), bool(state["holding"])
+        self.gave_up = bool(state.get("gave_up", False))
 
     def act(self, sim):
         since = sim.period - self.moved_at - self.batch        # periods averaged at this depth
-        if sim.phase != "spinup" or since < self.batch or since % self.batch:
+        if sim.phase != "spinup" or since < self.batch or since % self.batch or self.gave_up:
             return
         from bedload.coarse import block_average
 
@@ -158,9 +162,10 @@ class ShieldsControl(Operation):
             self.holding = True
         else:
             self.holding = False
-        if not self.holding and sim.period >= self.max_periods:
-            self._fail(sim, f"theta did not hold within {self.tolerance:.0%} by numerics.max_spinup_duration "
-                            f"(last: {mean:.4f} +- {stderr:.4f} at {depth:.4g} d)")
+        if not self.holding and sim.period >= self.max_periods and not self.gave_up:
+            self.gave_up = True        # the averaging starts at this depth (SteadyState), flagged in the outputs
+            sim.log(f"{said}: not held within {self.tolerance:.0%} by numerics.max_spinup_duration; the depth is "
+                    f"kept and the averaging starts (shields_target_held = 0 in the outputs)")
 
     SENSITIVITY_RANGE = (0.5, 3.0)
 

@@ -51,8 +51,12 @@ def global_attrs(sim, **extra) -> dict:
     attrs = {"case": sim.case.to_toml(), "bedload_version": __version__, "case_name": sim.case.name,
              "device": sim.device, **extra}
     if sim.case.channel.shields is not None:
+        from bedload.coupling.operations import shields_control
+
+        control = shields_control(sim)
         attrs.update(shields_target=float(sim.case.channel.shields),
-                     water_depth_d=float(sim.case.channel.water_depth))
+                     water_depth_d=float(sim.case.channel.water_depth),
+                     shields_target_held=int(control is None or not control.gave_up))
     return attrs
 
 
