@@ -199,7 +199,6 @@ class CoupledSimulation:
                               ("_progress_option", False), ("_log_option", None), ("_bar", None),
                               ("_saved_operation_states", {})):
             self.__dict__.setdefault(name, default)
-        self._files: dict[str, Path] = {}
         self._setup_fluid_forces()
 
     @classmethod
@@ -316,7 +315,6 @@ class CoupledSimulation:
         s = self.system
         self._real = wp.float64 if s.params.dtype == "float64" else wp.float32
         self._kernels = FLUID_FORCE_KERNELS[s.params.dtype]
-        n = s.n
         self._node_drag = wp.zeros(self.column.z.size, dtype=self._real, device=self.device)
         self._node_coefficient = wp.zeros(self.column.z.size, dtype=self._real, device=self.device)
         self._steps_accumulated = 0
@@ -514,7 +512,7 @@ class CoupledSimulation:
                 self.advance(until)
             finally:
                 if self._directory is not None:
-                    self._files = write_outputs(self, self._directory)
+                    write_outputs(self, self._directory)
         finally:
             self._bar = None
             if bar is not None:
