@@ -19,11 +19,9 @@ def test_stack_contact_forces_equal_the_weight_above():
     system.run(40000)
     c = system.contacts()
     weight = p.mass * np.array([0.0, 0.0, -G])
-    assert sorted(zip(c.i, c.j)) == [(1, 0), (1, 2), (2, 3), (3, 4), (4, 5)]
+    assert sorted(zip(c.i, c.j)) == [(1, 0), (2, 1), (3, 2), (4, 3), (5, 4)]   # each row holds the grain below
     for i, j, f in zip(c.i, c.j, c.force):
-        if j == 0:  # force on the bottom mobile grain by the fixed one holds the whole column
-            expected = -n * weight
-        else:  # force on grain i by the grain above: the weight of grains i+1..n
-            expected = (n - i) * weight
+        # force on grain i by the one below (the fixed one for i = 1): it carries the weight of grains i..n
+        expected = -(n - i + 1) * weight
         np.testing.assert_allclose(f, expected, rtol=1e-6, atol=1e-6 * np.abs(expected).max())
     assert system.kinetic_energy() < 1e-12 * p.mass * G * D

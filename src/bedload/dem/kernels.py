@@ -1,7 +1,8 @@
 """Warp kernels of one DEM step, thin wrappers around the laws in :mod:`bedload.dem.laws`.
 
-One step is the rebuild (``clear_cells``, ``link_cells``, ``build_neighbors``, ``close_rebuild``, launched
-under a conditional on the rebuild flag: a CUDA conditional node, a recorded branch on the CPU),
+One step is the rebuild (``clear_cells``, ``link_cells``, ``gather_candidates``, the row offsets
+``block_totals``, ``block_starts``, ``row_starts``, then ``fill_rows``, ``commit_rows`` and ``close_rebuild``,
+launched under a conditional on the rebuild flag: a CUDA conditional node, a recorded branch on the CPU),
 ``contact_forces`` and ``integrate`` (which raises the rebuild flag when a grain has moved more than half
 its own drift allowance since the last build). Force hooks run between the last two.
 
@@ -9,10 +10,17 @@ Each grain gets, at every build, a drift allowance a_i: half the skin for a grai
 that moves, so that it lasts ``skin_horizon`` steps at the speed it has (between half the skin and half
 ``max_skin``). Neighbour rows hold, for each mobile grain i, the grains j within ``r_i + r_j + a_i + a_j`` that
 are either
-mobile with ``j > i`` or fixed, sorted by index, with the tangential spring and the dashpot coefficient of
+mobile with ``j < i`` or fixed, sorted by index, with the tangential spring and the dashpot coefficient of
 each pair (the dashpot depends on the two masses only, so the rebuild stores it): every pair is held once,
-computed once, and its force added to i and subtracted from j (plain adds on the CPU, where a launch runs
+computed once, and its force added to i and subtracted from j (the partners of a row with lower
+indices are those a pass in index order has just read, still in the cache: half the misses of the
+opposite rule on a bed larger than the caches, docs/verification.md) (plain adds on the CPU, where a launch runs
 serially, so trajectories there are bit-reproducible; atomics on CUDA). Rows of fixed grains are empty.
+The rows are compact (CSR): row i holds slots ``start[i]`` to ``start[i] + count[i] - 1`` of flat pair
+arrays, the offsets an exclusive scan of the counts at each build, so that a step streams only the pairs
+that exist (padded rows of ``max_neighbors`` slots made a bed of 1e5 grains three times slower per grain
+than one of 1e3, docs/verification.md). A build writes the new rows beside the old ones, carrying each kept
+pair's spring over by a merge of the two sorted rows, and then moves them in.
 The rows are complete while every grain stays within its own allowance of where it was at the build (then
 no pair left out can have closed the margin a_i + a_j), which ``integrate`` checks. With a uniform allowance
 (``max_skin = skin``) this is the classical Verlet rule of half the skin.
@@ -75,60 +83,6 @@ def dem_kernels(real) -> SimpleNamespace:
                 m = m - 1
             nb_tmp[m] = j
 
-    @wp.func
-    def old_slot_up(nb: wp.array(dtype=wp.int32), row: int, old_count: int, m: int, j: int) -> int:
-        """First slot >= ``m`` of the old row starting at ``row`` whose index is >= ``j``."""
-        s = int(m)
-        while s < old_count:
-            if nb[row + s] >= j:
-                break
-            s = s + 1
-        return s
-
-    @wp.func
-    def carry_springs(
-        nb: wp.array(dtype=wp.int32),
-        nb_tmp: wp.array(dtype=wp.int32),
-        spring: wp.array(dtype=vec3),
-        row: int,
-        tmp: int,
-        old_count: int,
-        new_count: int,
-    ):
-        """Move the springs of a row (from ``row`` in ``nb`` and ``spring``, from ``tmp`` in ``nb_tmp``) from the old
-        slots (``nb``) to the new ones (``nb_tmp``), in place.
-
-        Both rows are sorted, so matched slots map monotonically; copying the matches that move down in
-        ascending order, then those that move up in descending order, never overwrites a spring that is still
-        to be read. New pairs start with a zero spring."""
-        m = int(0)
-        for k in range(new_count):
-            j = nb_tmp[tmp + k]
-            m = old_slot_up(nb, row, old_count, m, j)
-            if m < old_count:
-                if nb[row + m] == j and m > k:
-                    spring[row + k] = spring[row + m]
-        m = old_count - 1
-        for kk in range(new_count):
-            k = new_count - 1 - kk
-            j = nb_tmp[tmp + k]
-            while m >= 0:
-                if nb[row + m] <= j:
-                    break
-                m = m - 1
-            if m >= 0:
-                if nb[row + m] == j and m < k:
-                    spring[row + k] = spring[row + m]
-        m = int(0)
-        for k in range(new_count):
-            j = nb_tmp[tmp + k]
-            m = old_slot_up(nb, row, old_count, m, j)
-            matched = False
-            if m < old_count:
-                matched = nb[row + m] == j
-            if not matched:
-                spring[row + k] = vec3(real(0.0))
-
     @wp.kernel
     def clear_cells(heads: wp.array(dtype=wp.int32)):
         """Empty the linked lists of every cell, mobile and fixed (first kernel of a rebuild)."""
@@ -159,10 +113,10 @@ def dem_kernels(real) -> SimpleNamespace:
     ):
         """Give every grain its drift allowance and push it onto the linked list of its cell (only when a
         rebuild is due): mobile grains onto ``heads[c]``, fixed ones onto ``heads[n_cells + c]``. A serial
-        launch (the CPU) pushes in index order, so each list then runs in decreasing index."""
-        i = wp.tid()
+        launch (the CPU) pushes in decreasing index, so each list then runs in increasing index."""
         if flag[0] == 0:
             return
+        i = x.shape[0] - 1 - wp.tid()
         allowance[i] = drift_allowance(wp.length(v[i]), horizon, least, most)
         c = cell_of(x[i], inv_w, z0, dims)
         n_cells = dims[0] * dims[1] * dims[2]
@@ -170,10 +124,9 @@ def dem_kernels(real) -> SimpleNamespace:
         next_in_cell[i] = wp.atomic_exch(heads, slot, i)
 
     @wp.kernel
-    def build_neighbors(
+    def gather_candidates(
         x: wp.array(dtype=vec3),
         radius: wp.array(dtype=real),
-        inv_mass: wp.array(dtype=real),
         fixed: wp.array(dtype=wp.int32),
         flag: wp.array(dtype=wp.int32),
         inv_w: vec3,
@@ -184,36 +137,31 @@ def dem_kernels(real) -> SimpleNamespace:
         lx: real,
         ly: real,
         allowance: wp.array(dtype=real),
-        lists_decreasing: int,
+        lists_increasing: int,
         cap: int,
-        nb_count: wp.array(dtype=wp.int32),
-        nb: wp.array(dtype=wp.int32),
-        nb_tmp: wp.array(dtype=wp.int32),
-        spring: wp.array(dtype=vec3),
-        k_n: real,
-        zeta: real,
-        damping: wp.array(dtype=real),
+        new_count: wp.array(dtype=wp.int32),
+        candidates: wp.array(dtype=wp.int32),
         reference: wp.array(dtype=vec3),
         overflow: wp.array(dtype=wp.int32),
     ):
-        """Rebuild the sorted Verlet row of grain i (the pairs within r_i + r_j + a_i + a_j), carry its springs
-        over and store the dashpot of each pair (only when a rebuild is due)."""
+        """The partners of grain i at this build (the grains j within r_i + r_j + a_i + a_j), sorted, into
+        slots ``i (cap + 1)`` on of ``candidates``, and their number into ``new_count[i]`` (only when a
+        rebuild is due). The rows themselves are written by ``fill_rows`` once the offsets are known."""
         i = wp.tid()
         if flag[0] == 0:
             return
         xi = x[i]
         reference[i] = xi
         if fixed[i] != 0:
-            nb_count[i] = 0
+            new_count[i] = 0
             return
         ri = radius[i] + allowance[i]
         c = cell_of(xi, inv_w, z0, dims)
         n_cells = dims[0] * dims[1] * dims[2]
-        # the mobile partners of row i have j > i: in lists of decreasing index the walk stops at the first
-        # j <= i (half the candidates never visited); lists in any order (CUDA) are walked to the end
-        stop = wp.where(lists_decreasing != 0, i, -1)
-        row = i * cap  # rows are ``cap`` slots of the flat arrays; nb_tmp's have one more, the scratch slot
-        tmp = i * (cap + 1)
+        # the mobile partners of row i have j < i: in lists of increasing index the walk stops at the first
+        # j >= i (half the candidates never visited); lists in any order (CUDA) are walked to the end
+        stop = wp.where(lists_increasing != 0, i, x.shape[0])
+        tmp = i * (cap + 1)  # cap slots and the scratch slot of a full row
         count = int(0)
         for ox in range(wp.min(3, dims[0])):
             cx = wrap_index(c[0] - 1 + ox, dims[0])
@@ -224,14 +172,13 @@ def dem_kernels(real) -> SimpleNamespace:
                     if cz >= 0 and cz < dims[2]:
                         cell = (cz * dims[1] + cy) * dims[0] + cx
                         # every candidate is written to the next free slot and kept only if it belongs
-                        # to the row (a select, not a branch: most candidates fail the test, unpredictably);
-                        # slot ``cap`` of nb_tmp is the scratch slot of a full row
+                        # to the row (a select, not a branch: most candidates fail the test, unpredictably)
                         j = heads[cell]
-                        while j > stop:
+                        while j >= 0 and j < stop:
                             b = minimum_image(x[j] - xi, lx, ly)
                             reach = ri + radius[j] + allowance[j]
-                            near = wp.where(wp.dot(b, b) < reach * reach, wp.where(j > i, 1, 0), 0)
-                            nb_tmp[tmp + wp.min(count, cap)] = j
+                            near = wp.where(wp.dot(b, b) < reach * reach, wp.where(j < i, 1, 0), 0)
+                            candidates[tmp + wp.min(count, cap)] = j
                             count = count + near
                             j = next_in_cell[j]
                         j = heads[n_cells + cell]
@@ -239,48 +186,157 @@ def dem_kernels(real) -> SimpleNamespace:
                             b = minimum_image(x[j] - xi, lx, ly)
                             reach = ri + radius[j] + allowance[j]
                             near = wp.where(wp.dot(b, b) < reach * reach, 1, 0)
-                            nb_tmp[tmp + wp.min(count, cap)] = j
+                            candidates[tmp + wp.min(count, cap)] = j
                             count = count + near
                             j = next_in_cell[j]
         if count > cap:
             overflow[0] = 1
             count = cap
-        sort_row(nb_tmp, tmp, count)
-        carry_springs(nb, nb_tmp, spring, row, tmp, nb_count[i], count)
+        sort_row(candidates, tmp, count)
+        new_count[i] = count
+
+    @wp.kernel
+    def block_totals(
+        flag: wp.array(dtype=wp.int32), count: wp.array(dtype=wp.int32), n: int, block: int,
+        totals: wp.array(dtype=wp.int32),
+    ):
+        """The number of pairs in rows ``b block`` to ``(b + 1) block - 1`` (first pass of the row offsets)."""
+        b = wp.tid()
+        if flag[0] == 0:
+            return
+        total = int(0)
+        for i in range(b * block, wp.min(n, (b + 1) * block)):
+            total = total + count[i]
+        totals[b] = total
+
+    @wp.kernel
+    def block_starts(flag: wp.array(dtype=wp.int32), totals: wp.array(dtype=wp.int32), blocks: int):
+        """Turn the block totals into the offsets of the blocks' first rows, in place (one thread)."""
+        if flag[0] == 0:
+            return
+        start = int(0)
+        for b in range(blocks):
+            total = totals[b]
+            totals[b] = start
+            start = start + total
+
+    @wp.kernel
+    def row_starts(
+        flag: wp.array(dtype=wp.int32), count: wp.array(dtype=wp.int32), n: int, block: int,
+        totals: wp.array(dtype=wp.int32), start: wp.array(dtype=wp.int32),
+    ):
+        """``start[i]``: the slot of row i's first pair in the compact rows (an exclusive scan of the
+        counts, block by block); ``start[n]`` is the number of pairs."""
+        b = wp.tid()
+        if flag[0] == 0:
+            return
+        s = totals[b]
+        last = wp.min(n, (b + 1) * block)
+        for i in range(b * block, last):
+            start[i] = s
+            s = s + count[i]
+        if last == n:
+            start[n] = s
+
+    @wp.kernel
+    def fill_rows(
+        inv_mass: wp.array(dtype=real),
+        flag: wp.array(dtype=wp.int32),
+        cap: int,
+        count: wp.array(dtype=wp.int32),
+        start: wp.array(dtype=wp.int32),
+        nb: wp.array(dtype=wp.int32),
+        spring: wp.array(dtype=vec3),
+        new_count: wp.array(dtype=wp.int32),
+        new_start: wp.array(dtype=wp.int32),
+        candidates: wp.array(dtype=wp.int32),
+        new_nb: wp.array(dtype=wp.int32),
+        new_spring: wp.array(dtype=vec3),
+        k_n: real,
+        zeta: real,
+        damping: wp.array(dtype=real),
+    ):
+        """Write the new row of grain i from its sorted candidates: each pair already in its old row (also
+        sorted: one merge) keeps its tangential spring, a new pair starts with none; the dashpot of each
+        pair is stored with it. Reads the old rows, writes the new ones beside them (``commit_rows`` moves
+        them in once every row is written)."""
+        i = wp.tid()
+        if flag[0] == 0:
+            return
+        old = start[i]
+        old_count = count[i]
+        out = new_start[i]
+        tmp = i * (cap + 1)
         inv_mi = inv_mass[i]
-        for k in range(count):
-            j = nb_tmp[tmp + k]
-            nb[row + k] = j
-            damping[row + k] = pair_damping(inv_mi, inv_mass[j], k_n, zeta)
-        nb_count[i] = count
+        m = int(0)
+        for k in range(new_count[i]):
+            j = candidates[tmp + k]
+            while m < old_count:
+                if nb[old + m] >= j:
+                    break
+                m = m + 1
+            s = vec3(real(0.0))
+            if m < old_count:
+                if nb[old + m] == j:
+                    s = spring[old + m]
+            new_nb[out + k] = j
+            new_spring[out + k] = s
+            damping[out + k] = pair_damping(inv_mi, inv_mass[j], k_n, zeta)
+
+    @wp.kernel
+    def commit_rows(
+        flag: wp.array(dtype=wp.int32),
+        n: int,
+        count: wp.array(dtype=wp.int32),
+        start: wp.array(dtype=wp.int32),
+        nb: wp.array(dtype=wp.int32),
+        spring: wp.array(dtype=vec3),
+        new_count: wp.array(dtype=wp.int32),
+        new_start: wp.array(dtype=wp.int32),
+        new_nb: wp.array(dtype=wp.int32),
+        new_spring: wp.array(dtype=vec3),
+    ):
+        """Make the new rows of grain i the current ones."""
+        i = wp.tid()
+        if flag[0] == 0:
+            return
+        s = new_start[i]
+        for k in range(s, s + new_count[i]):
+            nb[k] = new_nb[k]
+            spring[k] = new_spring[k]
+        count[i] = new_count[i]
+        start[i] = s
+        if i == n - 1:
+            start[n] = new_start[n]
 
     @wp.kernel
     def fill_damping(
         inv_mass: wp.array(dtype=real),
         nb_count: wp.array(dtype=wp.int32),
+        start: wp.array(dtype=wp.int32),
         nb: wp.array(dtype=wp.int32),
-        cap: int,
         k_n: real,
         zeta: real,
         damping: wp.array(dtype=real),
     ):
-        """The dashpot (kg/s) of every pair of row i, as ``build_neighbors`` stores it (after a restore)."""
+        """The dashpot (kg/s) of every pair of row i, as ``fill_rows`` stores it (after a restore or a sort)."""
         i = wp.tid()
-        row = i * cap
+        row = start[i]
         for k in range(row, row + nb_count[i]):
             damping[k] = pair_damping(inv_mass[i], inv_mass[nb[k]], k_n, zeta)
 
-    @wp.kernel
-    def contact_forces(
+    @wp.func
+    def row_contacts(
+        i: int,
         x: wp.array(dtype=vec3),
         v: wp.array(dtype=vec3),
         w: wp.array(dtype=vec3),
         radius: wp.array(dtype=real),
-        nb_count: wp.array(dtype=wp.int32),
+        count: int,
+        row: int,
         nb: wp.array(dtype=wp.int32),
         spring: wp.array(dtype=vec3),
         damping: wp.array(dtype=real),
-        cap: int,
         lx: real,
         ly: real,
         k_n: real,
@@ -290,21 +346,15 @@ def dem_kernels(real) -> SimpleNamespace:
         force: wp.array(dtype=vec3),
         torque: wp.array(dtype=vec3),
     ):
-        """Compute the contacts of the row of grain i, updating their springs, and add their forces and
-        torques to both grains (``force`` and ``torque`` are zero on entry: ``integrate`` clears them).
-        Rows of fixed grains are empty. Rows are ``cap`` slots of flat arrays: with 1D arrays only, Warp's CPU
-        code takes the thread index without a division and the strides as constants (8 % faster)."""
-        i = wp.tid()
-        count = nb_count[i]
-        if count == 0:
-            return
+        """The contacts of grain i's row (``count`` pairs from slot ``row``): updates their springs, subtracts
+        each pair's force from its partner j and adds its torque on j, and returns the force (N) and torque
+        (N m) of the row on i."""
         xi = x[i]
         ri = radius[i]
         vi = v[i]
         wi = w[i]
         f = vec3(real(0.0))
         t = vec3(real(0.0))
-        row = i * cap
         for k in range(row, row + count):
             j = nb[k]
             b = minimum_image(x[j] - xi, lx, ly)
@@ -322,20 +372,18 @@ def dem_kernels(real) -> SimpleNamespace:
                 wp.atomic_add(torque, j, tc_j)
             else:
                 spring[k] = vec3(real(0.0))
-        wp.atomic_add(force, i, f)
-        wp.atomic_add(torque, i, t)
+        return f, t
 
-    @wp.kernel
-    def integrate(
+    @wp.func
+    def advance_grain(
+        i: int,
+        f: vec3,
+        tq: vec3,
         x: wp.array(dtype=vec3),
         v: wp.array(dtype=vec3),
         w: wp.array(dtype=vec3),
-        force: wp.array(dtype=vec3),
-        torque: wp.array(dtype=vec3),
-        external_force: wp.array(dtype=vec3),
         inv_mass: wp.array(dtype=real),
         inv_inertia: wp.array(dtype=real),
-        fixed: wp.array(dtype=wp.int32),
         reference: wp.array(dtype=vec3),
         gravity: vec3,
         dt: real,
@@ -344,25 +392,11 @@ def dem_kernels(real) -> SimpleNamespace:
         allowance: wp.array(dtype=real),
         flag: wp.array(dtype=wp.int32),
         status: wp.array(dtype=wp.int32),
-        step: wp.array(dtype=wp.int64),
     ):
-        """Semi-implicit Euler (leapfrog) update of grain i; raises the rebuild flag once it has drifted more than
-        its allowance since the last build.
-
-        ``v += dt ((F_contact + F_external) / m + g)``, ``omega += dt T / I``, ``x += dt v``, x and y
-        wrapped into the cell. ``status[0] = 1`` marks a
-        non-finite state. Contact and external forces and torques are cleared for the next step."""
-        i = wp.tid()
-        if i == 0:
-            step[0] = step[0] + wp.int64(1)
-        zero = vec3(real(0.0))
-        f = force[i] + external_force[i]
-        tq = torque[i]
-        force[i] = zero
-        torque[i] = zero
-        external_force[i] = zero
-        if fixed[i] != 0:
-            return
+        """Semi-implicit Euler (leapfrog) update of the mobile grain i under the force ``f`` (N) and torque ``tq``
+        (N m): ``v += dt (f / m + g)``, ``omega += dt T / I``, ``x += dt v``, x and y wrapped into the cell.
+        Raises the rebuild flag once the grain has drifted more than its allowance since the last build;
+        ``status[0] = 1`` marks a non-finite state."""
         vi = v[i] + (f * inv_mass[i] + gravity) * dt
         wi = w[i] + tq * (inv_inertia[i] * dt)
         xi = x[i] + vi * dt
@@ -388,12 +422,82 @@ def dem_kernels(real) -> SimpleNamespace:
             status[0] = 1
 
     @wp.kernel
+    def contact_forces(
+        x: wp.array(dtype=vec3),
+        v: wp.array(dtype=vec3),
+        w: wp.array(dtype=vec3),
+        radius: wp.array(dtype=real),
+        nb_count: wp.array(dtype=wp.int32),
+        start: wp.array(dtype=wp.int32),
+        nb: wp.array(dtype=wp.int32),
+        spring: wp.array(dtype=vec3),
+        damping: wp.array(dtype=real),
+        lx: real,
+        ly: real,
+        k_n: real,
+        k_t: real,
+        mu: real,
+        dt: real,
+        force: wp.array(dtype=vec3),
+        torque: wp.array(dtype=vec3),
+    ):
+        """Compute the contacts of the row of grain i, updating their springs, and add their forces and
+        torques to both grains (``force`` and ``torque`` are zero on entry: ``integrate`` clears them).
+        Rows of fixed grains are empty. Row i is slots ``start[i]`` to ``start[i] + nb_count[i] - 1`` of the
+        compact pair arrays, so a step streams only the pairs that exist."""
+        i = wp.tid()
+        count = nb_count[i]
+        if count == 0:
+            return
+        f, t = row_contacts(i, x, v, w, radius, count, start[i], nb, spring, damping, lx, ly, k_n, k_t, mu, dt,
+                            force, torque)
+        wp.atomic_add(force, i, f)
+        wp.atomic_add(torque, i, t)
+
+    @wp.kernel
+    def integrate(
+        x: wp.array(dtype=vec3),
+        v: wp.array(dtype=vec3),
+        w: wp.array(dtype=vec3),
+        force: wp.array(dtype=vec3),
+        torque: wp.array(dtype=vec3),
+        external_force: wp.array(dtype=vec3),
+        inv_mass: wp.array(dtype=real),
+        inv_inertia: wp.array(dtype=real),
+        fixed: wp.array(dtype=wp.int32),
+        reference: wp.array(dtype=vec3),
+        gravity: vec3,
+        dt: real,
+        lx: real,
+        ly: real,
+        allowance: wp.array(dtype=real),
+        flag: wp.array(dtype=wp.int32),
+        status: wp.array(dtype=wp.int32),
+        step: wp.array(dtype=wp.int64),
+    ):
+        """Advance grain i (:func:`advance_grain`) under its contact plus external force, then clear the
+        contact and external forces and torques for the next step. Counts the step."""
+        i = wp.tid()
+        if i == 0:
+            step[0] = step[0] + wp.int64(1)
+        zero = vec3(real(0.0))
+        f = force[i] + external_force[i]
+        tq = torque[i]
+        force[i] = zero
+        torque[i] = zero
+        external_force[i] = zero
+        if fixed[i] != 0:
+            return
+        advance_grain(i, f, tq, x, v, w, inv_mass, inv_inertia, reference, gravity, dt, lx, ly, allowance, flag,
+                      status)
+
+    @wp.kernel
     def touching_rows(
         x: wp.array(dtype=vec3),
         radius: wp.array(dtype=real),
         nb_count: wp.array(dtype=wp.int32),
+        start: wp.array(dtype=wp.int32),
         nb: wp.array(dtype=wp.int32),
-        cap: int,
         lx: real,
         ly: real,
         touching: wp.array(dtype=wp.int32),
@@ -406,7 +510,7 @@ def dem_kernels(real) -> SimpleNamespace:
         ri = radius[i]
         count = int(0)
         worst = real(0.0)
-        row = i * cap
+        row = start[i]
         for k in range(row, row + nb_count[i]):
             j = nb[k]
             b = minimum_image(x[j] - xi, lx, ly)
@@ -426,9 +530,9 @@ def dem_kernels(real) -> SimpleNamespace:
         radius: wp.array(dtype=real),
         inv_mass: wp.array(dtype=real),
         nb_count: wp.array(dtype=wp.int32),
+        start: wp.array(dtype=wp.int32),
         nb: wp.array(dtype=wp.int32),
         spring: wp.array(dtype=vec3),
-        cap: int,
         lx: real,
         ly: real,
         k_n: real,
@@ -448,7 +552,7 @@ def dem_kernels(real) -> SimpleNamespace:
         m = offset[i]
         xi = x[i]
         ri = radius[i]
-        row = i * cap
+        row = start[i]
         for k in range(row, row + nb_count[i]):
             j = nb[k]
             b = minimum_image(x[j] - xi, lx, ly)
@@ -478,7 +582,12 @@ def dem_kernels(real) -> SimpleNamespace:
         clear_cells=clear_cells,
         link_cells=link_cells,
         close_rebuild=close_rebuild,
-        build_neighbors=build_neighbors,
+        gather_candidates=gather_candidates,
+        block_totals=block_totals,
+        block_starts=block_starts,
+        row_starts=row_starts,
+        fill_rows=fill_rows,
+        commit_rows=commit_rows,
         fill_damping=fill_damping,
         contact_forces=contact_forces,
         integrate=integrate,

@@ -9,7 +9,7 @@ z-neighbours lie a whole layer of cells apart.
 
 The functions here are pure numpy. :meth:`bedload.dem.ParticleSystem.sort` applies them on the device
 arrays: the grains' own arrays are gathered with the permutation, and the neighbour rows get the new
-indices. A pair of mobile grains is held once, in the row of its lower index (docs/dem.md). When a sort
+indices. A pair of mobile grains is held once, in the row of its higher index (docs/dem.md). When a sort
 swaps the two indices, the pair moves to the other grain's row, and its tangential spring changes sign.
 """
 
@@ -71,7 +71,7 @@ def permuted_rows(order: np.ndarray, fixed: np.ndarray, counts: np.ndarray, neig
     """The neighbour rows of the same pairs after the permutation ``order`` (new slot -> old slot).
 
     ``fixed`` (N,) bool, in the old order; ``counts`` (N,), ``neighbors`` (N, cap) and ``springs``
-    (N, cap, 3) are the old rows: row i holds its partners j (mobile with j > i, or fixed) in ascending
+    (N, cap, 3) are the old rows: row i holds its partners j (mobile with j < i, or fixed) in ascending
     order, with the tangential spring of each pair as seen from i. Returns ``(counts, neighbors, springs)``
     in the new order, with the same rule. A mobile pair whose new indices are reversed moves to the other
     grain's row, and its spring changes sign: the spring is the tangential displacement of i relative to j.
@@ -88,7 +88,7 @@ def permuted_rows(order: np.ndarray, fixed: np.ndarray, counts: np.ndarray, neig
     partner_old = neighbors[held].astype(np.int64)
     spring = springs[held].astype(np.float64)
     owner, partner = new_of_old[owner_old], new_of_old[partner_old]
-    swap = ~fixed[partner_old] & (partner < owner)
+    swap = ~fixed[partner_old] & (partner > owner)
     owner, partner = np.where(swap, partner, owner), np.where(swap, owner, partner)
     spring = np.where(swap[:, None], -spring, spring)
     by_row = np.lexsort((partner, owner))

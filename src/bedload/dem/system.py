@@ -20,11 +20,13 @@ wp = init_warp()
 
 #: steps recorded in one captured graph; run(n) replays it n // GRAPH_STEPS times (plus a remainder graph)
 GRAPH_STEPS = 50
+#: rows per thread of the scan that gives the compact rows their offsets
+SCAN_BLOCK = 1024
 
 
 @dataclass(frozen=True)
 class Contacts:
-    """Touching pairs, each once: ``i`` is mobile; ``j`` is either a mobile grain with ``j > i`` or fixed.
+    """Touching pairs, each once: ``i`` is mobile; ``j`` is either a mobile grain with ``j < i`` or fixed.
 
     ``force`` (M, 3) is the force on i by j (N) that the next step applies; ``branch`` (M, 3) the
     minimum-image vector from the centre of i to that of j (m); ``contact_point`` (M, 3) the point
@@ -139,15 +141,19 @@ class ParticleSystem:
         self.external_force = zeros_vec(n)
         self.reference = vec_array(positions)
         self.drift_allowance = wp.full(n, 0.5 * params.skin, dtype=getattr(wp, params.dtype), device=dev)  # m
+        # compact neighbour rows (CSR): row i is slots row_start[i] .. row_start[i] + neighbor_count[i] - 1 of
+        # the flat pair arrays; a build writes the new rows into the _new_* arrays, then moves them in
+        slots = n * maxnb
         self.neighbor_count = wp.zeros(n, dtype=wp.int32, device=dev)
-        self.neighbors = wp.zeros((n, maxnb), dtype=wp.int32, device=dev)
-        self._neighbors_tmp = wp.zeros((n, maxnb + 1), dtype=wp.int32, device=dev)  # + the scratch slot
-        self.springs = zeros_vec((n, maxnb))
-        self._damping = wp.zeros((n, maxnb), dtype=getattr(wp, params.dtype), device=dev)  # c_n per pair
-        # the kernels see the rows as flat arrays (views of the same memory), row i from slot i * max_neighbors
-        self._rows = SimpleNamespace(nb=self.neighbors.reshape((-1,)), tmp=self._neighbors_tmp.reshape((-1,)),
-                                     spring=self.springs.reshape((-1,)), damping=self._damping.reshape((-1,)),
-                                     cap=maxnb)
+        self.row_start = wp.zeros(n + 1, dtype=wp.int32, device=dev)
+        self.neighbors = wp.zeros(slots, dtype=wp.int32, device=dev)
+        self.springs = zeros_vec(slots)
+        self._damping = wp.zeros(slots, dtype=getattr(wp, params.dtype), device=dev)  # c_n per pair
+        self._new = SimpleNamespace(
+            count=wp.zeros(n, dtype=wp.int32, device=dev), start=wp.zeros(n + 1, dtype=wp.int32, device=dev),
+            nb=wp.zeros(slots, dtype=wp.int32, device=dev), spring=zeros_vec(slots),
+            candidates=wp.zeros(n * (maxnb + 1), dtype=wp.int32, device=dev),  # + the scratch slot of a row
+            totals=wp.zeros(-(-n // SCAN_BLOCK), dtype=wp.int32, device=dev))
         self._next_in_cell = wp.zeros(n, dtype=wp.int32, device=dev)
         self.rebuild_flag = wp.ones(1, dtype=wp.int32, device=dev)
         self.status = wp.zeros(2, dtype=wp.int32, device=dev)  # [non-finite state, neighbour overflow]
@@ -174,9 +180,6 @@ class ParticleSystem:
             "fixed": self.fixed,
             "reference_positions": self.reference,
             "drift_allowance": self.drift_allowance,
-            "neighbor_count": self.neighbor_count,
-            "neighbors": self.neighbors,
-            "springs": self.springs,
             "rebuild_flag": self.rebuild_flag,
             "status": self.status,
             "step": self.step_counter,
@@ -184,6 +187,7 @@ class ParticleSystem:
         }
         state = {name: np.array(array.numpy(), copy=True) for name, array in arrays.items()}
         state["fixed"] = state["fixed"].astype(bool)
+        state["neighbor_count"], state["neighbors"], state["springs"] = self.padded_rows()
         state["ids"] = self.ids.copy()                       # storage order: slot -> grain id
         state["sorted_at"] = np.array([self._sorted_at, self._sorts], dtype=np.int64)
         state["skin"] = np.array(self._skin_rule)  # the rule the rows were built with: skin, max_skin (m), horizon
@@ -212,14 +216,12 @@ class ParticleSystem:
         maxnb = params.max_neighbors
         if state["neighbors"].shape != (system.n, maxnb):
             raise InputError(f"state neighbour lists have shape {state['neighbors'].shape}, params want ({system.n}, {maxnb})")
+        system._set_rows(state["neighbor_count"], state["neighbors"], state["springs"])
         for name, array in (
             ("positions", system.positions),
             ("velocities", system.velocities),
             ("angular_velocities", system.angular_velocities),
             ("reference_positions", system.reference),
-            ("neighbor_count", system.neighbor_count),
-            ("neighbors", system.neighbors),
-            ("springs", system.springs),
             ("rebuild_flag", system.rebuild_flag),
             ("status", system.status),
             ("step", system.step_counter),
@@ -236,13 +238,41 @@ class ParticleSystem:
         system._fill_damping()
         return system
 
+    def padded_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The neighbour rows as numpy arrays of ``max_neighbors`` slots: counts (N,), partners (N, cap) and
+        tangential springs (N, cap, 3, m); the slots past a row's count are zero (the checkpoint format)."""
+        counts = self.neighbor_count.numpy().astype(np.int64)
+        cap = self.params.max_neighbors
+        held = np.arange(cap)[None, :] < counts[:, None]
+        slots = (self.row_start.numpy()[:-1, None] + np.arange(cap)[None, :])[held]
+        neighbors = np.zeros((self.n, cap), dtype=np.int32)
+        springs = np.zeros((self.n, cap, 3), dtype=self.real_np)
+        neighbors[held] = self.neighbors.numpy()[slots]
+        springs[held] = self.springs.numpy()[slots]
+        return counts.astype(np.int32), neighbors, springs
+
+    def _set_rows(self, counts, neighbors, springs) -> None:
+        """Load rows given as :meth:`padded_rows` gives them into the compact device arrays (the dashpots are
+        left to :meth:`_fill_damping`)."""
+        counts = np.asarray(counts, dtype=np.int64)
+        held = np.arange(self.params.max_neighbors)[None, :] < counts[:, None]
+        m = int(counts.sum())
+        flat_nb = np.zeros(self.neighbors.shape[0], dtype=np.int32)
+        flat_springs = np.zeros((self.springs.shape[0], 3), dtype=self.real_np)
+        flat_nb[:m] = np.asarray(neighbors)[held]
+        flat_springs[:m] = np.asarray(springs)[held]
+        self._assign(self.neighbor_count, counts.astype(np.int32))
+        self._assign(self.row_start, np.concatenate(([0], np.cumsum(counts))).astype(np.int32))
+        self._assign(self.neighbors, flat_nb)
+        self._assign(self.springs, flat_springs)
+
     def _fill_damping(self) -> None:
         """The dashpot of every pair in the neighbour rows (a rebuild stores them; a restore recomputes them)."""
         p = self.params
         r = getattr(wp, p.dtype)
         wp.launch(self._k.fill_damping, dim=self.n, device=self.device,
-                  inputs=[self.inv_mass, self.neighbor_count, self._rows.nb, self._rows.cap, r(p.stiffness_n),
-                          r(p.damping_factor), self._rows.damping])
+                  inputs=[self.inv_mass, self.neighbor_count, self.row_start, self.neighbors, r(p.stiffness_n),
+                          r(p.damping_factor), self._damping])
 
     # ------------------------------------------------------------------ hooks
     def add_force_hook(self, fn: Callable[[ParticleSystem], None]) -> Callable[[ParticleSystem], None]:
@@ -346,7 +376,7 @@ class ParticleSystem:
         """Put the grains in the Morton order of their cells (:func:`bedload.dem.ordering.spatial_order`).
 
         Every per-grain array is gathered with the permutation, and so are ``ids``. The neighbour rows
-        get the new indices, and each mobile pair goes to the row of its lower index, its tangential spring
+        get the new indices, and each mobile pair goes to the row of its higher index, its tangential spring
         sign-flipped when it moves (:func:`bedload.dem.ordering.permuted_rows`). The trajectory is that of the
         unsorted system up to the order of the force sums (round-off). Done on the host, which is cheap next
         to ``sort_period`` rebuilds' worth of steps. Raises :class:`SimulationError` when a row would outgrow
@@ -366,17 +396,14 @@ class ParticleSystem:
         if np.array_equal(order, np.arange(self.n)):
             return
         try:
-            counts, neighbors, springs = permuted_rows(order, self.fixed.numpy().astype(bool),
-                                                       self.neighbor_count.numpy(), self.neighbors.numpy(),
-                                                       self.springs.numpy())
+            counts, neighbors, springs = permuted_rows(order, self.fixed.numpy().astype(bool), *self.padded_rows())
         except ValueError as error:
             raise SimulationError(f"spatial sort at step {self.step}: {error} (raise max_neighbors)") from None
         for array in (self.positions, self.velocities, self.angular_velocities, self.radii, self.inv_mass,
                       self.inv_inertia, self.fixed, self.reference, self.drift_allowance, self.force, self.torque,
                       self.external_force):
             self._assign(array, array.numpy()[order])
-        for array, values in ((self.neighbor_count, counts), (self.neighbors, neighbors), (self.springs, springs)):
-            self._assign(array, values)
+        self._set_rows(counts, neighbors, springs)
         self._mass, self._inertia = self._mass[order], self._inertia[order]
         self.ids = self.ids[order]
         self._fill_damping()
@@ -411,13 +438,14 @@ class ParticleSystem:
         self._graphs.clear()
 
     def _bind_launches(self) -> None:
-        p, k, g, rows = self.params, self._k, self._grid, self._rows
+        p, k, g, new = self.params, self._k, self._grid, self._new
         r = getattr(wp, p.dtype)
         vec3 = k.vec3
         inv_w, z0, dims = vec3(*g.inv_w), r(g.z0), wp.vec3i(*g.dims)
         lx, ly = r(p.cell_x), r(p.cell_y)
         dt = r(p.time_step)
         n = self.n
+        cap, blocks = p.max_neighbors, new.totals.shape[0]
         law = (r(p.stiffness_n), r(p.damping_factor), r(p.stiffness_t), r(p.friction), dt)
         self._law_inputs = [lx, ly, *law]
         self._rebuild = [
@@ -432,14 +460,32 @@ class ParticleSystem:
                 ],
             ),
             (
-                k.build_neighbors,
+                k.gather_candidates,
                 n,
                 [
-                    self.positions, self.radii, self.inv_mass, self.fixed, self.rebuild_flag, inv_w, z0, dims,
+                    self.positions, self.radii, self.fixed, self.rebuild_flag, inv_w, z0, dims,
                     self._heads, self._next_in_cell, lx, ly, self.drift_allowance, int(self.device.is_cpu),
-                    rows.cap, self.neighbor_count, rows.nb, rows.tmp, rows.spring, r(p.stiffness_n),
-                    r(p.damping_factor), rows.damping,
-                    self.reference, self.status[1:],
+                    cap, new.count, new.candidates, self.reference, self.status[1:],
+                ],
+            ),
+            (k.block_totals, blocks, [self.rebuild_flag, new.count, n, SCAN_BLOCK, new.totals]),
+            (k.block_starts, 1, [self.rebuild_flag, new.totals, blocks]),
+            (k.row_starts, blocks, [self.rebuild_flag, new.count, n, SCAN_BLOCK, new.totals, new.start]),
+            (
+                k.fill_rows,
+                n,
+                [
+                    self.inv_mass, self.rebuild_flag, cap, self.neighbor_count, self.row_start, self.neighbors,
+                    self.springs, new.count, new.start, new.candidates, new.nb, new.spring, r(p.stiffness_n),
+                    r(p.damping_factor), self._damping,
+                ],
+            ),
+            (
+                k.commit_rows,
+                n,
+                [
+                    self.rebuild_flag, n, self.neighbor_count, self.row_start, self.neighbors, self.springs,
+                    new.count, new.start, new.nb, new.spring,
                 ],
             ),
             (k.close_rebuild, 1, [self.rebuild_flag, self.rebuild_counter]),
@@ -449,7 +495,7 @@ class ParticleSystem:
             n,
             [
                 self.positions, self.velocities, self.angular_velocities, self.radii, self.neighbor_count,
-                rows.nb, rows.spring, rows.damping, rows.cap, lx, ly, r(p.stiffness_n), r(p.stiffness_t),
+                self.row_start, self.neighbors, self.springs, self._damping, lx, ly, r(p.stiffness_n), r(p.stiffness_t),
                 r(p.friction), dt, self.force, self.torque,
             ],
         )
@@ -500,7 +546,7 @@ class ParticleSystem:
             dim=n,
             inputs=[
                 self.positions, self.velocities, self.angular_velocities, self.radii, self.inv_mass,
-                self.neighbor_count, self._rows.nb, self._rows.spring, self._rows.cap, *self._law_inputs, out.offset,
+                self.neighbor_count, self.row_start, self.neighbors, self.springs, *self._law_inputs, out.offset,
                 out.j, out.force, out.branch, out.overlap,
             ],
             device=dev,
@@ -530,7 +576,7 @@ class ParticleSystem:
         """Count the touching pairs of every row and their largest overlap (``_row_touching``, ``_row_overlap``)."""
         lx, ly = self._law_inputs[:2]
         wp.launch(self._k.touching_rows, dim=self.n, device=self.device,
-                  inputs=[self.positions, self.radii, self.neighbor_count, self._rows.nb, self._rows.cap, lx, ly,
+                  inputs=[self.positions, self.radii, self.neighbor_count, self.row_start, self.neighbors, lx, ly,
                           self._row_touching, self._row_overlap])
 
     def kinetic_energy(self) -> float:
@@ -551,7 +597,7 @@ class ParticleSystem:
             self.positions, self.velocities, self.angular_velocities, self.radii, self.inv_mass,
             self.inv_inertia, self.fixed, self.force, self.torque, self.external_force, self.reference,
             self.drift_allowance,
-            self.neighbor_count, self.neighbors, self._neighbors_tmp, self.springs, self._damping, self._next_in_cell,
-            self._heads,
+            self.neighbor_count, self.row_start, self.neighbors, self.springs, self._damping, self._next_in_cell,
+            self._heads, *vars(self._new).values(),
         ]
         return int(sum(a.capacity for a in arrays))
