@@ -33,6 +33,9 @@ TILE_CELLS = 10.0  # tile side in diameters
 BENCH_SLOPE = 0.42  # rad (24 deg: a 10 d layer flows steadily)
 WARMUP_STEPS = 300
 DEFAULT_STEPS = {"cpu": 1000, "cuda": 2000}  # the same for every N, so each bed is timed in the same state
+#: timed rounds of ``steps`` steps: enough for ROUND_SECONDS in all, at least MIN_ROUNDS, at most MAX_ROUNDS; one
+#: round only when a round alone takes more than LONG_ROUND_SECONDS
+MIN_ROUNDS, MAX_ROUNDS, ROUND_SECONDS, LONG_ROUND_SECONDS = 3, 25, 3.0, 30.0
 
 
 def bench_params(cell_x: float, cell_y: float, dtype: str = "float64") -> DemParams:
@@ -99,7 +102,8 @@ def run_benchmark(
     dtype: str = "float64",
     sort_period: int | None = None,
 ) -> list[dict]:
-    """Measure particle-steps per second for each N in ``ns`` on ``device``; returns one record per N
+    """Measure particle-steps per second for each N in ``ns`` on ``device`` (the median of timed rounds of
+    ``steps`` steps, :func:`_timed_rounds`, with the fastest and slowest round); returns one record per N
     (and writes them as JSON to ``json_path`` if given). ``progress(text)`` is called at each stage.
 
     ``sort_period``: rebuilds between spatial sorts (default: what coupled runs use,
@@ -119,32 +123,33 @@ def run_benchmark(
         say(f"N={system.n}: warm-up ({WARMUP_STEPS} steps, compiling and capturing)")
         system.run(WARMUP_STEPS)  # compiles, captures the graphs, lets the bed start shearing
         wp.synchronize_device(system.device)
-        rebuilds0 = system.rebuilds
-        say(f"N={system.n}: timing {n_steps} steps")
-        start, cpu_start = time.perf_counter(), time.process_time()
-        system.run(n_steps)
-        wp.synchronize_device(system.device)
-        wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
-        contacts = system.contacts()
+        say(f"N={system.n}: timing rounds of {n_steps} steps")
+        rounds, timed, rebuilds = _timed_rounds(system, n_steps)
+        wall, cpu = (float(np.median([r[k] for r in rounds])) for k in (0, 1))
+        contacts = timed.contacts()
+        rebuilds_per_step = rebuilds / n_steps
         record = {
             "N": system.n,
             "n_mobile": int(system.n - np.count_nonzero(system.fixed.numpy())),
             "device": str(system.device),
             "dtype": dtype,
             "steps": n_steps,
+            "rounds": len(rounds),
             "wall_time_s": wall,
             "particle_steps_per_s": system.n * n_steps / wall,
             "ns_per_particle_step": 1e9 * wall / (system.n * n_steps),
+            "ns_per_particle_step_min": 1e9 * min(r[0] for r in rounds) / (system.n * n_steps),
+            "ns_per_particle_step_max": 1e9 * max(r[0] for r in rounds) / (system.n * n_steps),
             "cpu_time_s": cpu,
             "particle_steps_per_cpu_s": system.n * n_steps / cpu if cpu > 0 else None,
             "bytes_per_particle": system.memory_bytes() / system.n,
             "contacts_per_particle": len(contacts.i) / system.n,
-            "neighbors_per_particle": float(system.neighbor_count.numpy().sum()) / system.n,
-            "rebuilds_per_step": (system.rebuilds - rebuilds0) / n_steps,
+            "neighbors_per_particle": float(timed.neighbor_count.numpy().sum()) / system.n,
+            "rebuilds_per_step": rebuilds_per_step,
             "sort_period": sort_period,
             "sorts": system.sorts,
             "sort_time_s": system.sort_seconds,
-            "sort_share": _sort_share(system, sort_period, (system.rebuilds - rebuilds0) / n_steps, wall / n_steps),
+            "sort_share": _sort_share(system, sort_period, rebuilds_per_step, wall / n_steps),
             "max_overlap": float(contacts.overlap.max() / system.params.diameter),
             "git_commit": commit,
             "warp_version": wp.__version__,
@@ -154,6 +159,34 @@ def run_benchmark(
     if json_path is not None:
         Path(json_path).write_text(json.dumps(records, indent=2))
     return records
+
+
+def _timed_rounds(system: ParticleSystem, n_steps: int) -> tuple[list[tuple[float, float]], ParticleSystem, int]:
+    """Wall and CPU seconds of rounds of ``n_steps`` steps, each from the same state.
+
+    Every round runs on a copy restored from the state of ``system`` after the warm-up; the copy first runs one
+    graph's worth of steps (capturing its graph), so every round replays the same captured steps from the same
+    state, on the CPU the same trajectory to the bit. A median over rounds is robust to a machine that is busy
+    for a moment, and small beds, whose round is short, get more rounds. Returns the rounds, the last copy and
+    the rebuilds of its timed steps."""
+    from bedload.dem.system import GRAPH_STEPS
+
+    state = system.state()
+    rounds: list[tuple[float, float]] = []
+    wanted = MIN_ROUNDS
+    while len(rounds) < wanted:
+        copy = ParticleSystem.from_state(system.params, state, device=str(system.device))
+        copy.run(GRAPH_STEPS)
+        wp.synchronize_device(copy.device)
+        rebuilds = copy.rebuilds
+        start, cpu_start = time.perf_counter(), time.process_time()
+        copy.run(n_steps)
+        wp.synchronize_device(copy.device)
+        rounds.append((time.perf_counter() - start, time.process_time() - cpu_start))
+        if len(rounds) == 1:
+            first = rounds[0][0]
+            wanted = 1 if first > LONG_ROUND_SECONDS else min(MAX_ROUNDS, max(MIN_ROUNDS, math.ceil(ROUND_SECONDS / max(first, 1e-9))))
+    return rounds, copy, copy.rebuilds - rebuilds
 
 
 def _sort_share(system: ParticleSystem, sort_period: int, rebuilds_per_step: float, seconds_per_step: float) -> float:
@@ -167,13 +200,16 @@ def _sort_share(system: ParticleSystem, sort_period: int, rebuilds_per_step: flo
 
 def format_table(results: list[dict]) -> str:
     """The benchmark records as a fixed-width text table."""
-    header = (f"{'N':>9} {'device':>7} {'steps':>6} {'wall s':>8} {'p-steps/s':>10} {'ns/p-step':>9} {'per CPU s':>10} "
+    header = (f"{'N':>9} {'device':>7} {'steps':>6} {'rounds':>6} {'wall s':>8} {'p-steps/s':>10} {'ns/p-step':>9} "
+              f"{'[min-max]':>13} {'per CPU s':>10} "
               f"{'B/part':>7} {'cont/p':>6} {'rebuild/step':>12} {'sort/rb':>7} {'sort ms':>8} {'share':>6}")
     lines = [header, "-" * len(header)]
     for r in results:
         lines.append(
-            f"{r['N']:>9d} {r['device']:>7} {r['steps']:>6d} {r['wall_time_s']:>8.3f} {r['particle_steps_per_s']:>10.3e} "
-            f"{r['ns_per_particle_step']:>9.1f} {r.get('particle_steps_per_cpu_s') or float('nan'):>10.3e} "
+            f"{r['N']:>9d} {r['device']:>7} {r['steps']:>6d} {r.get('rounds', 1):>6d} {r['wall_time_s']:>8.3f} "
+            f"{r['particle_steps_per_s']:>10.3e} {r['ns_per_particle_step']:>9.1f} "
+            f"{r.get('ns_per_particle_step_min', float('nan')):>6.0f}-{r.get('ns_per_particle_step_max', float('nan')):<6.0f} "
+            f"{r.get('particle_steps_per_cpu_s') or float('nan'):>10.3e} "
             f"{r['bytes_per_particle']:>7.0f} {r['contacts_per_particle']:>6.2f} "
             f"{r['rebuilds_per_step']:>12.4f} {r.get('sort_period', 0):>7d} "
             f"{1e3 * r.get('sort_time_s', 0.0) / max(r.get('sorts', 0), 1):>8.1f} {r.get('sort_share', 0.0):>6.2%}"
