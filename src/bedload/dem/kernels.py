@@ -325,102 +325,6 @@ def dem_kernels(real) -> SimpleNamespace:
         for k in range(row, row + nb_count[i]):
             damping[k] = pair_damping(inv_mass[i], inv_mass[nb[k]], k_n, zeta)
 
-    @wp.func
-    def row_contacts(
-        i: int,
-        x: wp.array(dtype=vec3),
-        v: wp.array(dtype=vec3),
-        w: wp.array(dtype=vec3),
-        radius: wp.array(dtype=real),
-        count: int,
-        row: int,
-        nb: wp.array(dtype=wp.int32),
-        spring: wp.array(dtype=vec3),
-        damping: wp.array(dtype=real),
-        lx: real,
-        ly: real,
-        k_n: real,
-        k_t: real,
-        mu: real,
-        dt: real,
-        force: wp.array(dtype=vec3),
-        torque: wp.array(dtype=vec3),
-    ):
-        """The contacts of grain i's row (``count`` pairs from slot ``row``): updates their springs, subtracts
-        each pair's force from its partner j and adds its torque on j, and returns the force (N) and torque
-        (N m) of the row on i."""
-        xi = x[i]
-        ri = radius[i]
-        vi = v[i]
-        wi = w[i]
-        f = vec3(real(0.0))
-        t = vec3(real(0.0))
-        for k in range(row, row + count):
-            j = nb[k]
-            b = minimum_image(x[j] - xi, lx, ly)
-            rj = radius[j]
-            reach = ri + rj
-            d2 = wp.dot(b, b)
-            if d2 < reach * reach:
-                fc, tc, tc_j, s = contact_response(
-                    b, d2, ri, rj, vi, v[j], wi, w[j], spring[k], k_n, damping[k], k_t, mu, dt
-                )
-                spring[k] = s
-                f = f + fc
-                t = t + tc
-                wp.atomic_sub(force, j, fc)
-                wp.atomic_add(torque, j, tc_j)
-            else:
-                spring[k] = vec3(real(0.0))
-        return f, t
-
-    @wp.func
-    def advance_grain(
-        i: int,
-        f: vec3,
-        tq: vec3,
-        x: wp.array(dtype=vec3),
-        v: wp.array(dtype=vec3),
-        w: wp.array(dtype=vec3),
-        inv_mass: wp.array(dtype=real),
-        inv_inertia: wp.array(dtype=real),
-        reference: wp.array(dtype=vec3),
-        gravity: vec3,
-        dt: real,
-        lx: real,
-        ly: real,
-        allowance: wp.array(dtype=real),
-        flag: wp.array(dtype=wp.int32),
-        status: wp.array(dtype=wp.int32),
-    ):
-        """Semi-implicit Euler (leapfrog) update of the mobile grain i under the force ``f`` (N) and torque ``tq``
-        (N m): ``v += dt (f / m + g)``, ``omega += dt T / I``, ``x += dt v``, x and y wrapped into the cell.
-        Raises the rebuild flag once the grain has drifted more than its allowance since the last build;
-        ``status[0] = 1`` marks a non-finite state."""
-        vi = v[i] + (f * inv_mass[i] + gravity) * dt
-        wi = w[i] + tq * (inv_inertia[i] * dt)
-        xi = x[i] + vi * dt
-        px = xi[0]
-        py = xi[1]
-        if px >= lx:
-            px = px - lx
-        elif px < real(0.0):
-            px = px + lx
-        if py >= ly:
-            py = py - ly
-        elif py < real(0.0):
-            py = py + ly
-        xi = vec3(px, py, xi[2])
-        x[i] = xi
-        v[i] = vi
-        w[i] = wi
-        drift = minimum_image(xi - reference[i], lx, ly)
-        a = allowance[i]
-        if wp.dot(drift, drift) > a * a:
-            flag[0] = 1
-        if not wp.isfinite(wp.dot(xi, xi) + wp.dot(vi, vi) + wp.dot(wi, wi)):
-            status[0] = 1
-
     @wp.kernel
     def contact_forces(
         x: wp.array(dtype=vec3),
@@ -449,8 +353,30 @@ def dem_kernels(real) -> SimpleNamespace:
         count = nb_count[i]
         if count == 0:
             return
-        f, t = row_contacts(i, x, v, w, radius, count, start[i], nb, spring, damping, lx, ly, k_n, k_t, mu, dt,
-                            force, torque)
+        xi = x[i]
+        ri = radius[i]
+        vi = v[i]
+        wi = w[i]
+        f = vec3(real(0.0))
+        t = vec3(real(0.0))
+        row = start[i]
+        for k in range(row, row + count):
+            j = nb[k]
+            b = minimum_image(x[j] - xi, lx, ly)
+            rj = radius[j]
+            reach = ri + rj
+            d2 = wp.dot(b, b)
+            if d2 < reach * reach:
+                fc, tc, tc_j, s = contact_response(
+                    b, d2, ri, rj, vi, v[j], wi, w[j], spring[k], k_n, damping[k], k_t, mu, dt
+                )
+                spring[k] = s
+                f = f + fc
+                t = t + tc
+                wp.atomic_sub(force, j, fc)
+                wp.atomic_add(torque, j, tc_j)
+            else:
+                spring[k] = vec3(real(0.0))
         wp.atomic_add(force, i, f)
         wp.atomic_add(torque, i, t)
 
@@ -475,8 +401,12 @@ def dem_kernels(real) -> SimpleNamespace:
         status: wp.array(dtype=wp.int32),
         step: wp.array(dtype=wp.int64),
     ):
-        """Advance grain i (:func:`advance_grain`) under its contact plus external force, then clear the
-        contact and external forces and torques for the next step. Counts the step."""
+        """Semi-implicit Euler (leapfrog) update of grain i; raises the rebuild flag once it has drifted more than
+        its allowance since the last build.
+
+        ``v += dt ((F_contact + F_external) / m + g)``, ``omega += dt T / I``, ``x += dt v``, x and y
+        wrapped into the cell. ``status[0] = 1`` marks a
+        non-finite state. Contact and external forces and torques are cleared for the next step."""
         i = wp.tid()
         if i == 0:
             step[0] = step[0] + wp.int64(1)
@@ -488,8 +418,29 @@ def dem_kernels(real) -> SimpleNamespace:
         external_force[i] = zero
         if fixed[i] != 0:
             return
-        advance_grain(i, f, tq, x, v, w, inv_mass, inv_inertia, reference, gravity, dt, lx, ly, allowance, flag,
-                      status)
+        vi = v[i] + (f * inv_mass[i] + gravity) * dt
+        wi = w[i] + tq * (inv_inertia[i] * dt)
+        xi = x[i] + vi * dt
+        px = xi[0]
+        py = xi[1]
+        if px >= lx:
+            px = px - lx
+        elif px < real(0.0):
+            px = px + lx
+        if py >= ly:
+            py = py - ly
+        elif py < real(0.0):
+            py = py + ly
+        xi = vec3(px, py, xi[2])
+        x[i] = xi
+        v[i] = vi
+        w[i] = wi
+        drift = minimum_image(xi - reference[i], lx, ly)
+        a = allowance[i]
+        if wp.dot(drift, drift) > a * a:
+            flag[0] = 1
+        if not wp.isfinite(wp.dot(xi, xi) + wp.dot(vi, vi) + wp.dot(wi, wi)):
+            status[0] = 1
 
     @wp.kernel
     def touching_rows(
