@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-slow test-all install bench clean paper
+.PHONY: paper-converged demo test test-slow test-all install bench clean paper
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -50,6 +50,17 @@ paper: $(STAMP)
 	for f in mu_phi_Idry mu_phi_Iturb; do cp $(TAB2)/report/figures/$$f.png $(VALID)/paper_table2_small_$$f.png; done
 	cp $(TAB2)/report/figures/representative/profiles_rheology.png $(VALID)/paper_r2d6s2_profiles.png
 	cp $(TAB2)/report/figures/representative/momentum_balance.png $(VALID)/paper_r2d6s2_momentum_balance.png
+
+# The converged realistic series (issue 23): 20d x 20d cells, 40 s of averaging, d = 3, 6 and 12 mm; about 12
+# core-hours (docs/campaigns.md), resumable (run it again to go on), on a cluster with SCHEDULER=tcp://host:port.
+CONV := out/paper_realistic_converged
+SCHEDULER ?=
+paper-converged: $(STAMP)
+	$(BIN)/bedload campaign examples/campaigns/paper_realistic_converged.toml --out $(CONV) \
+		$(if $(SCHEDULER),--scheduler $(SCHEDULER),--workers $(PAPER_WORKERS))
+	$(BIN)/bedload report $(CONV)
+	$(BIN)/python -m bedload.campaign.tables $(CONV) $(VALID)/realistic_converged_series.csv
+	$(BIN)/bedload fit $$(dirname $(CONV)/runs/*/profiles.nc) --out $(VALID)/realistic_converged_fit.json --phi-max 0.61
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

@@ -313,16 +313,19 @@ def test_paper_tables_from_a_synthetic_campaign_directory(tmp_path):
     camp = tmp_path / "camp"
     (camp / "runs" / "a").mkdir(parents=True)
     xr.Dataset(attrs={"averaging_duration": 9.9}).to_netcdf(camp / "runs" / "a" / "profiles.nc", engine="h5netcdf")
-    header = "name,status,s_minus_one,cell_length,cell_width,averaging_duration_set,shields,shields_stderr,qs_star,qs_star_stderr\n"
-    (camp / "summary.csv").write_text(header + "a,done,1.5,10,10,10,0.21,0.004,0.9,0.05\n"
-                                      "b,done,0.375,10,20,10,0.44,0.01,3.1,0.2\nc,failed,1.5,10,10,10,,,,\n")
+    header = ("name,status,s_minus_one,diameter_mm,cell_length,cell_width,averaging_duration_set,shields,shields_stderr,"
+              "qs_star,qs_star_stderr\n")
+    (camp / "summary.csv").write_text(header + "a,done,1.5,6,10,10,10,0.21,0.004,0.9,0.05\n"
+                                      "b,done,0.375,12,10,20,10,0.44,0.01,3.1,0.2\nc,failed,1.5,3,10,10,10,,,,\n")
     path = write_campaign_table(camp, tmp_path / "docs" / "t.csv", s_minus_1=True)
     rows = list(csv.DictReader(open(path)))
     assert list(rows[0]) == COLUMNS + ["s_minus_1"]
     assert [r["run"] for r in rows] == ["a", "b"]                        # finished runs only
     assert rows[0] == {"run": "a", "theta": "0.21", "theta_stderr": "0.004", "qs_star": "0.9",
-                       "qs_star_stderr": "0.05", "cell_d": "10", "averaging_s": "9.9", "s_minus_1": "1.5"}
+                       "qs_star_stderr": "0.05", "cell_d": "10", "averaging_s": "9.9", "diameter_mm": "6",
+                       "s_minus_1": "1.5"}
     assert rows[1]["cell_d"] == "10x20" and rows[1]["averaging_s"] == "10"   # set value without profiles.nc
+    assert rows[1]["diameter_mm"] == "12"
     assert main([str(camp), str(tmp_path / "r.csv")]) == 0
     assert list(csv.DictReader(open(tmp_path / "r.csv")))[0].keys() == set(COLUMNS)
     assert main([str(tmp_path / "nowhere"), str(tmp_path / "x.csv")]) == 2

@@ -3,10 +3,11 @@
     python -m bedload.campaign.tables DIR OUT.csv [--s-minus-1]
 
 writes one row per finished run of ``DIR/summary.csv``: ``run, theta, theta_stderr, qs_star,
-qs_star_stderr, cell_d, averaging_s`` (and ``s_minus_1`` with ``--s-minus-1``): the Shields number reached
+qs_star_stderr, cell_d, averaging_s, diameter_mm`` (and ``s_minus_1`` with ``--s-minus-1``): the Shields number reached
 (max_z R_xz / ((rho_p - rho_f) g d), dimensionless) and the Einstein number Qs* with their standard errors
 (block averaging), the cell size in d (``L`` for a square cell, ``LxW`` otherwise) and the averaging
-duration actually used (s, from ``profiles.nc``; the set value when that is unreadable). Used for
+duration actually used (s, from ``profiles.nc``; the set value when that is unreadable) and the grain
+diameter (mm). Used for
 ``docs/validation/realistic_series.csv`` and ``docs/validation/table2_small.csv`` (``make paper``).
 Bad input: a one-line InputError (exit status 2 from the command line); the file is written atomically.
 """
@@ -22,7 +23,7 @@ from pathlib import Path
 from bedload.errors import InputError
 from bedload.io.atomic import write_text
 
-COLUMNS = ["run", "theta", "theta_stderr", "qs_star", "qs_star_stderr", "cell_d", "averaging_s"]
+COLUMNS = ["run", "theta", "theta_stderr", "qs_star", "qs_star_stderr", "cell_d", "averaging_s", "diameter_mm"]
 
 
 def _float(value) -> float:
@@ -67,7 +68,8 @@ def campaign_table(campaign_dir, s_minus_1: bool = False) -> list[dict[str, str]
                  "theta_stderr": _g(_float(row.get("shields_stderr"))), "qs_star": _g(_float(row.get("qs_star"))),
                  "qs_star_stderr": _g(_float(row.get("qs_star_stderr"))), "cell_d": cell,
                  "averaging_s": _g(_averaging(campaign_dir / "runs" / row["name"],
-                                              _float(row.get("averaging_duration_set"))))}
+                                              _float(row.get("averaging_duration_set")))),
+                 "diameter_mm": _g(_float(row.get("diameter_mm")))}
         if s_minus_1:
             entry["s_minus_1"] = _g(_float(row.get("s_minus_one")))
         out.append(entry)
