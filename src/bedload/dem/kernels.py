@@ -13,8 +13,8 @@ are either
 mobile with ``j < i`` or fixed, sorted by index, with the tangential spring and the dashpot coefficient of
 each pair (the dashpot depends on the two masses only, so the rebuild stores it): every pair is held once,
 computed once, and its force added to i and subtracted from j (the partners of a row with lower
-indices are those a pass in index order has just read, still in the cache: half the misses of the
-opposite rule on a bed larger than the caches, docs/verification.md) (plain adds on the CPU, where a launch runs
+indices are those a pass in index order has just read, still in the cache: on the 1e5 bench bed
+150-165 ns per grain-step against 180-200 with the opposite rule, docs/verification.md) (plain adds on the CPU, where a launch runs
 serially, so trajectories there are bit-reproducible; atomics on CUDA). Rows of fixed grains are empty.
 The rows are compact (CSR): row i holds slots ``start[i]`` to ``start[i] + count[i] - 1`` of flat pair
 arrays, the offsets an exclusive scan of the counts at each build, so that a step streams only the pairs
