@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: paper-converged demo test test-slow test-all install bench clean paper
+.PHONY: demo test test-slow test-all install bench clean paper paper-small
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -32,35 +32,41 @@ test-all: test test-slow
 bench: $(STAMP)
 	$(BIN)/bedload bench
 
-# The paper's results from our own runs (issue 13): both small campaigns (resumable: run it again to go on),
-# their reports, the data tables and the fit under docs/validation/. Cost: docs/campaigns.md.
+# The paper's results from our own runs: the converged realistic series (issue 23: 20d x 20d cells, 40 s of
+# averaging, d = 3, 6 and 12 mm; about 10 core-hours, docs/campaigns.md) and the small table-2 campaign, their
+# reports, the data tables and the fit under docs/validation/. Resumable: run it again to go on. On a cluster:
+# SCHEDULER=tcp://host:port (a running Dask scheduler) instead of PAPER_WORKERS local workers.
 PAPER_WORKERS ?= 2
+SCHEDULER ?=
+WHERE  = $(if $(SCHEDULER),--scheduler $(SCHEDULER),--workers $(PAPER_WORKERS))
+CONV  := out/paper_realistic_converged
 REAL  := out/paper_realistic_small
 TAB2  := out/paper_table2_small
 VALID := docs/validation
 paper: $(STAMP)
-	$(BIN)/bedload campaign examples/campaigns/paper_realistic_small.toml --out $(REAL) --workers $(PAPER_WORKERS)
-	$(BIN)/bedload campaign examples/campaigns/paper_table2_small.toml --out $(TAB2) --workers $(PAPER_WORKERS)
-	$(BIN)/bedload report $(REAL)
+	$(BIN)/bedload campaign examples/campaigns/paper_realistic_converged.toml --out $(CONV) $(WHERE)
+	$(BIN)/bedload campaign examples/campaigns/paper_table2_small.toml --out $(TAB2) $(WHERE)
+	$(BIN)/bedload report $(CONV)
 	$(BIN)/bedload report $(TAB2)
-	$(BIN)/python -m bedload.campaign.tables $(REAL) $(VALID)/realistic_series.csv
+	$(BIN)/python -m bedload.campaign.tables $(CONV) $(VALID)/realistic_series.csv
 	$(BIN)/python -m bedload.campaign.tables $(TAB2) $(VALID)/table2_small.csv --s-minus-1
-	$(BIN)/bedload fit $$(dirname $(REAL)/runs/*/profiles.nc) --out $(VALID)/realistic_fit.json --phi-max 0.61
-	for f in qs_theta mu_phi_Idry mu_phi_Iturb; do cp $(REAL)/report/figures/$$f.png $(VALID)/paper_realistic_small_$$f.png; done
+	$(BIN)/bedload fit $$(dirname $(CONV)/runs/*/profiles.nc) --out $(VALID)/realistic_fit.json --phi-max 0.61
+	for f in qs_theta mu_phi_Idry mu_phi_Iturb; do cp $(CONV)/report/figures/$$f.png $(VALID)/paper_realistic_$$f.png; done
 	for f in mu_phi_Idry mu_phi_Iturb; do cp $(TAB2)/report/figures/$$f.png $(VALID)/paper_table2_small_$$f.png; done
 	cp $(TAB2)/report/figures/representative/profiles_rheology.png $(VALID)/paper_r2d6s2_profiles.png
 	cp $(TAB2)/report/figures/representative/momentum_balance.png $(VALID)/paper_r2d6s2_momentum_balance.png
 
-# The converged realistic series (issue 23): 20d x 20d cells, 40 s of averaging, d = 3, 6 and 12 mm; about 12
-# core-hours (docs/campaigns.md), resumable (run it again to go on), on a cluster with SCHEDULER=tcp://host:port.
-CONV := out/paper_realistic_converged
-SCHEDULER ?=
-paper-converged: $(STAMP)
-	$(BIN)/bedload campaign examples/campaigns/paper_realistic_converged.toml --out $(CONV) \
-		$(if $(SCHEDULER),--scheduler $(SCHEDULER),--workers $(PAPER_WORKERS))
-	$(BIN)/bedload report $(CONV)
-	$(BIN)/python -m bedload.campaign.tables $(CONV) $(VALID)/realistic_converged_series.csv
-	$(BIN)/bedload fit $$(dirname $(CONV)/runs/*/profiles.nc) --out $(VALID)/realistic_converged_fit.json --phi-max 0.61
+# The small reproduction (issue 13: 10d x 10d cells, 10 s of averaging, d = 6 mm; about 1 h on 2 cores), kept
+# under its own names (realistic_small_*) beside the converged series.
+paper-small: $(STAMP)
+	$(BIN)/bedload campaign examples/campaigns/paper_realistic_small.toml --out $(REAL) $(WHERE)
+	$(BIN)/bedload campaign examples/campaigns/paper_table2_small.toml --out $(TAB2) $(WHERE)
+	$(BIN)/bedload report $(REAL)
+	$(BIN)/bedload report $(TAB2)
+	$(BIN)/python -m bedload.campaign.tables $(REAL) $(VALID)/realistic_small_series.csv
+	$(BIN)/python -m bedload.campaign.tables $(TAB2) $(VALID)/table2_small.csv --s-minus-1
+	$(BIN)/bedload fit $$(dirname $(REAL)/runs/*/profiles.nc) --out $(VALID)/realistic_small_fit.json --phi-max 0.61
+	for f in qs_theta mu_phi_Idry mu_phi_Iturb; do cp $(REAL)/report/figures/$$f.png $(VALID)/paper_realistic_small_$$f.png; done
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

@@ -157,3 +157,29 @@ def test_fit_command_input_errors(tmp_path):
     for bad in ("1e-2", "a:b", "3:1", "0:1"):
         with pytest.raises(InputError, match="--range"):
             parse_range(bad)
+
+
+def test_figure_bins_each_diameter_inside_the_range(tmp_path):
+    """figFitmuI's bin means: one series per diameter, the quarter-decade means of that diameter's points
+    inside the fitting range only, and the figure written."""
+    import matplotlib.pyplot as plt
+
+    from bedload.rheology.figures import _diameter_bins, plot_fit
+
+    points = synthetic_points(200, seed=5, runs=2)
+    points.runs[1]["diameter"] = 0.012
+    fig, axes = plt.subplots(1, 2)
+    _diameter_bins(axes, points, points.I_dry, 0.02, 1.0)
+    series = [c for c in axes[0].containers]
+    assert len(series) == 2
+    for run, container in enumerate(series):
+        x, y = container.lines[0].get_data()
+        assert np.all((x >= 0.02) & (x <= 1.0))
+        sel = (points.run == run) & (points.I_dry >= 0.02) & (points.I_dry <= 1.0)
+        key = np.floor(np.log10(points.I_dry[sel]) * 4 + 1e-9).astype(int)
+        expected = [points.mu[sel][key == k].mean() for k in np.unique(key)]
+        np.testing.assert_allclose(y, expected, rtol=1e-12)
+    plt.close(fig)
+    result = fit_points(points, n_bootstrap=10)
+    paths = plot_fit(points, result, tmp_path / "fig")
+    assert paths["figure_mu_phi"].stat().st_size > 10_000

@@ -8,7 +8,8 @@ qs_star_stderr, cell_d, averaging_s, diameter_mm`` (and ``s_minus_1`` with ``--s
 (block averaging), the cell size in d (``L`` for a square cell, ``LxW`` otherwise) and the averaging
 duration actually used (s, from ``profiles.nc``; the set value when that is unreadable) and the grain
 diameter (mm). Used for
-``docs/validation/realistic_series.csv`` and ``docs/validation/table2_small.csv`` (``make paper``).
+``docs/validation/realistic_series.csv`` (``make paper``), ``realistic_small_series.csv`` (``make paper-small``) and
+``docs/validation/table2_small.csv``.
 Bad input: a one-line InputError (exit status 2 from the command line); the file is written atomically.
 """
 

@@ -11,7 +11,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from bedload.io.atomic import save_figure  # noqa: E402
-from bedload.laws.rheology import JOP_CLASSICAL, friction_coefficient, volume_fraction_bedload  # noqa: E402
+from bedload.laws.rheology import (  # noqa: E402
+    JOP_CLASSICAL,
+    PAPER_BEDLOAD,
+    friction_coefficient,
+    volume_fraction_bedload,
+)
 
 
 def _surface(ax, h_over_d):
@@ -90,8 +95,36 @@ def _run_style(runs):
     return styles, norm, cmap
 
 
+#: bins per decade of the per-diameter means drawn over the scatter (the quarter decades of the tables in
+#: docs/validation/fit_convergence.md)
+FIGURE_BINS_PER_DECADE = 4
+
+
+def _diameter_bins(axes, points, x_all, lo: float, hi: float) -> None:
+    """Over the scatter, the mean mu and phi of each diameter in quarter-decade bins of I within the fitting
+    range [``lo``, ``hi``], with their standard errors (:func:`bedload.rheology.fitting.bin_points`: the
+    bootstrap blocks are the independent units): the points the paper's figure figFitmuI compares."""
+    from bedload.rheology.fitting import bin_points
+
+    diameters = np.array([float(points.runs[k]["diameter"]) for k in points.run])
+    for n, d in enumerate(sorted(set(diameters.tolist()))):
+        sel = (diameters == d) & np.isfinite(x_all) & (x_all >= lo) & (x_all <= hi)
+        if sel.sum() < 3:
+            continue
+        b = bin_points(x_all[sel], points.mu[sel], points.phi[sel], points.block[sel], FIGURE_BINS_PER_DECADE)
+        style = dict(fmt=_BIN_MARKERS[n % len(_BIN_MARKERS)], ms=6, mfc="w", mec="k", ecolor="k", capsize=2,
+                     lw=0, elinewidth=1, zorder=5, label=f"d = {d * 1e3:.3g} mm, bin means")
+        axes[0].errorbar(b["I"], b["mu"], yerr=b["mu_stderr"], **style)
+        axes[1].errorbar(b["I"], b["phi"], yerr=b["phi_stderr"], **style)
+
+
+_BIN_MARKERS = ["o", "s", "^", "D", "v"]
+
+
 def plot_fit(points, result, out_prefix) -> dict[str, Path]:
-    """mu(I) and phi(I) scatter with the fitted and the Jop et al. curves; the St-r plane.
+    """mu(I) and phi(I) scatter with the per-diameter bin means, the fitted curve, the paper's fitted law
+    (Maurin et al. 2016, section 5.1: :data:`bedload.laws.rheology.PAPER_BEDLOAD`) and Jop et al.'s; the St-r
+    plane (the paper's figure figFitmuI and its St-r panel).
 
     ``points`` is a :class:`bedload.rheology.fitting.RheologyPoints` (all slices, not only the fit range),
     ``result`` the fit dict. Files ``<out_prefix>_mu_phi.png`` and ``<out_prefix>_st_r.png``."""
@@ -109,12 +142,18 @@ def plot_fit(points, result, out_prefix) -> dict[str, Path]:
             kw["linewidths"] = 0.8
         axes[0].scatter(x_all[sel], points.mu[sel], **kw)
         axes[1].scatter(x_all[sel], points.phi[sel], **kw)
+    _diameter_bins(axes, points, x_all, lo, hi)
     grid = np.logspace(-5, 1.5, 300)
     axes[0].plot(grid, friction_coefficient(grid, result["mu_s"], result["mu_2"], result["I0"]), "k-",
                  label=f"fit: mu_s {result['mu_s']:.3g}, mu_2 {result['mu_2']:.3g}, I0 {result['I0']:.3g}")
+    paper = PAPER_BEDLOAD
+    axes[0].plot(grid, paper.mu(grid), "r:", lw=1.5,
+                 label=f"Maurin et al. 2016: mu_s {paper.mu_s:g}, mu_2 {paper.mu_2:g}, I0 {paper.i0:g}")
     axes[0].plot(grid, JOP_CLASSICAL.mu(grid), "k--", label="Jop et al. 2006")
     axes[1].plot(grid, volume_fraction_bedload(grid, result["phi_max"], result["b"]), "k-",
                  label=f"fit: phi_max {result['phi_max']:.3g}, b {result['b']:.3g}")
+    axes[1].plot(grid, paper.phi(grid), "r:", lw=1.5,
+                 label=f"Maurin et al. 2016: phi_max {paper.phi_max:g}, b {paper.dilatancy:g}")
     jop_phi = JOP_CLASSICAL.phi(grid)
     axes[1].plot(grid[jop_phi > 0], jop_phi[jop_phi > 0], "k--", label="Da Cruz / Jop (linear)")
     sym = "dry" if inertial == "dry" else "turb"
