@@ -56,15 +56,12 @@ paper: $(STAMP)
 	cp $(TAB2)/report/figures/representative/profiles_rheology.png $(VALID)/paper_r2d6s2_profiles.png
 	cp $(TAB2)/report/figures/representative/momentum_balance.png $(VALID)/paper_r2d6s2_momentum_balance.png
 
-# The small reproduction (issue 13: 10d x 10d cells, 10 s of averaging, d = 6 mm; about 1 h on 2 cores), kept
-# under its own names (realistic_small_*) beside the converged series.
+# The small reproduction of the realistic series (issue 13: 10d x 10d cells, 10 s of averaging, d = 6 mm; about
+# 45 min on 2 cores), kept under its own names (realistic_small_*) beside the converged series.
 paper-small: $(STAMP)
 	$(BIN)/bedload campaign examples/campaigns/paper_realistic_small.toml --out $(REAL) $(WHERE)
-	$(BIN)/bedload campaign examples/campaigns/paper_table2_small.toml --out $(TAB2) $(WHERE)
 	$(BIN)/bedload report $(REAL)
-	$(BIN)/bedload report $(TAB2)
 	$(BIN)/python -m bedload.campaign.tables $(REAL) $(VALID)/realistic_small_series.csv
-	$(BIN)/python -m bedload.campaign.tables $(TAB2) $(VALID)/table2_small.csv --s-minus-1
 	$(BIN)/bedload fit $$(dirname $(REAL)/runs/*/profiles.nc) --out $(VALID)/realistic_small_fit.json --phi-max 0.61
 	for f in qs_theta mu_phi_Idry mu_phi_Iturb; do cp $(REAL)/report/figures/$$f.png $(VALID)/paper_realistic_small_$$f.png; done
 
