@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from bedload.io.atomic import save_figure  # noqa: E402
+from bedload.rheology.binning import bin_points  # noqa: E402
 from bedload.laws.rheology import (  # noqa: E402
     JOP_CLASSICAL,
     PAPER_BEDLOAD,
@@ -102,10 +103,8 @@ FIGURE_BINS_PER_DECADE = 4
 
 def _diameter_bins(axes, points, x_all, lo: float, hi: float) -> None:
     """Over the scatter, the mean mu and phi of each diameter in quarter-decade bins of I within the fitting
-    range [``lo``, ``hi``], with their standard errors (:func:`bedload.rheology.fitting.bin_points`: the
+    range [``lo``, ``hi``], with their standard errors (:func:`bedload.rheology.binning.bin_points`: the
     bootstrap blocks are the independent units): the points the paper's figure figFitmuI compares."""
-    from bedload.rheology.fitting import bin_points
-
     diameters = np.array([float(points.runs[k]["diameter"]) for k in points.run])
     for n, d in enumerate(sorted(set(diameters.tolist()))):
         sel = (diameters == d) & np.isfinite(x_all) & (x_all >= lo) & (x_all <= hi)

@@ -35,6 +35,7 @@ from bedload.io.atomic import write_text
 from bedload.laws.rheology import JOP_CLASSICAL, PAPER_BEDLOAD, friction_coefficient, volume_fraction_bedload
 
 from .analysis import DENSE_PHI, analyze_run, run_case
+from .binning import MIN_POINTS_PER_BIN, bin_points
 
 __all__ = [
     "DEFAULT_RANGE",
@@ -57,7 +58,6 @@ DEFAULT_RANGE = (1e-2, 3.0)
 
 CONFIDENCE = 0.95
 BINS_PER_DECADE = 4
-MIN_POINTS_PER_BIN = 3
 WEIGHTS = ("equal", "stderr")
 """How the least squares weight their points: ``"equal"`` (default) or ``"stderr"`` (residual / standard
 error: the slices' ``mu_stderr``, ``phi_stderr`` from the analysis, or the bins' standard errors)."""
@@ -264,35 +264,6 @@ def _interval(samples):
         return [float("nan"), float("nan")]
     a = 100 * (1 - CONFIDENCE) / 2
     return [float(np.percentile(samples, a)), float(np.percentile(samples, 100 - a))]
-
-
-def bin_points(x, mu, phi, groups, bins_per_decade: int, min_points: int = MIN_POINTS_PER_BIN) -> dict:
-    """The points binned in log10 x: bins 1/``bins_per_decade`` of a decade wide with edges at whole
-    multiples of it (so aligned with the decades, as in :func:`collapse_metric`); every bin holding at least
-    ``min_points`` points gives one point at x = 10^(mean log10 x), mu and phi their means, and standard
-    errors sd (ddof 1) / sqrt(number of distinct ``groups`` in the bin): the groups (bootstrap blocks, one
-    diameter of one run) are the independent units, the slices of one block being strongly correlated
-    (NaN for a bin of one point).
-    Returns {"I", "mu", "phi", "mu_stderr", "phi_stderr", "n"} (arrays, bins in increasing x)."""
-    x = np.asarray(x, dtype=float)
-    mu = np.asarray(mu, dtype=float)
-    phi = np.asarray(phi, dtype=float)
-    groups = np.asarray(groups)
-    key = np.floor(np.log10(x) * bins_per_decade + 1e-9).astype(int)
-    out = {k: [] for k in ("I", "mu", "phi", "mu_stderr", "phi_stderr", "n")}
-    for k in np.unique(key):
-        sel = key == k
-        n = int(sel.sum())
-        if n < min_points:
-            continue
-        n_eff = np.unique(groups[sel]).size
-        out["I"].append(10.0 ** np.mean(np.log10(x[sel])))
-        out["mu"].append(mu[sel].mean())
-        out["phi"].append(phi[sel].mean())
-        out["mu_stderr"].append(mu[sel].std(ddof=1) / math.sqrt(n_eff) if n > 1 else float("nan"))
-        out["phi_stderr"].append(phi[sel].std(ddof=1) / math.sqrt(n_eff) if n > 1 else float("nan"))
-        out["n"].append(n)
-    return {k: np.asarray(v, dtype=int if k == "n" else float) for k, v in out.items()}
 
 
 def _check_point_options(bins_per_decade, weights, surface_exclusion):
