@@ -2,6 +2,7 @@
 
     python benchmarks/fit_combinations.py RUNS_DIR [RUNS_DIR ...] [--n-bootstrap 1000] [--seed 0]
                                           [--md OUT.md] [--json OUT.json] [--figure OUT_PREFIX]
+                                          [--bins OUT.md]
 
 Each ``RUNS_DIR`` is a campaign directory (its ``runs/<name>/profiles.nc``) or a directory of run directories;
 every finished run (one holding ``profiles.nc``) is read. The runs are grouped by their cell (``cell_length``
@@ -13,21 +14,27 @@ mixed: a combination is one cell and one averaging.
 Every fit is ``bedload fit`` with the paper's choices: I_dry in [1e-2, 3], phi_max fixed at 0.61, every
 slice one point of equal weight, 95 % stratified block-bootstrap intervals
 (:func:`bedload.rheology.fitting.fit_points`). A parameter whose interval holds the paper's value is
-marked ``*`` in the table. ``--figure`` draws figFitmuI (:func:`bedload.rheology.figures.plot_fit`) of the
-group with the most diameters (ties: the largest cell, then the longest averaging).
+marked ``*`` in the table. ``--targets 0.1,0.3,0.6`` keeps only the runs of
+those target Shields numbers, so that every diameter is fitted on the same design (the fit depends on which
+Shields numbers, hence which ranges of I, the runs cover). ``--figure`` draws figFitmuI (:func:`bedload.rheology.figures.plot_fit`) of the
+group with the most diameters (ties: the largest cell, then the longest averaging). ``--bins`` writes, for
+each group, the mean mu of each diameter in quarter-decade bins of I_dry within the range, with its standard
+error (:func:`bedload.rheology.binning.bin_points`), beside the paper's curve: where the diameters part.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import math
 import sys
 import time
 from pathlib import Path
 
 import xarray as xr
 
+from bedload.laws.rheology import PAPER_BEDLOAD
 from bedload.rheology.analysis import run_case
+from bedload.rheology.binning import bin_points
 from bedload.rheology.fitting import collect_points, fit_points, write_fit
 
 PARAMS = ("mu_s", "mu_2", "I0", "b")
@@ -49,7 +56,8 @@ def describe(run: Path) -> dict:
         shields = float(ds["shields"])
         averaging = float(ds.attrs.get("averaging_duration", case.numerics.averaging_duration))
     return {"run": str(run), "name": run.name, "cell_d": float(case.channel.cell_length),
-            "averaging_s": round(averaging), "diameter_mm": round(case.d * 1e3, 6), "shields": shields}
+            "averaging_s": round(averaging), "diameter_mm": round(case.d * 1e3, 6), "shields": shields,
+            "target": case.channel.shields}
 
 
 def combinations(runs: list[dict]) -> list[dict]:
@@ -67,6 +75,14 @@ def combinations(runs: list[dict]) -> list[dict]:
                         "runs": [r["run"] for r in chosen], "names": [r["name"] for r in chosen],
                         "shields": sorted(r["shields"] for r in chosen)})
     return out
+
+
+def _write(path: Path, text: str) -> None:
+    """Write ``text`` atomically (temp file + rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
 
 
 def _cell(result: dict, name: str) -> str:
@@ -87,6 +103,34 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def bins_markdown(groups: dict) -> str:
+    """Per (cell, averaging) group, the quarter-decade mean mu of each diameter (``groups``: key -> points of
+    all its diameters pooled)."""
+    lo, hi = FIT["range_"]
+    out = []
+    for (cell, averaging), points in sorted(groups.items()):
+        diameters = sorted({round(float(r["diameter"]) * 1e3, 6) for r in points.runs})
+        per_run_d = [round(float(r["diameter"]) * 1e3, 6) for r in points.runs]
+        d_of_point = [per_run_d[k] for k in points.run]
+        table = {}
+        for d in diameters:
+            sel = [(dd == d) and lo <= x <= hi for dd, x in zip(d_of_point, points.I_dry)]
+            b = bin_points(points.I_dry[sel], points.mu[sel], points.phi[sel], points.block[sel], 4)
+            for i, m, e in zip(b["I"], b["mu"], b["mu_stderr"]):
+                key = int(math.floor(math.log10(i) * 4 + 1e-9))
+                table.setdefault(key, {})[d] = (m, e)
+        out.append(f"cell {cell:g} d, {averaging:g} s of averaging:\n")
+        out.append("| I_dry | " + " | ".join(f"mu, d = {d:g} mm" for d in diameters) + " | paper's curve |")
+        out.append("|---|" + "---|" * (len(diameters) + 1))
+        for key in sorted(table):
+            a, b_ = 10 ** (key / 4), 10 ** ((key + 1) / 4)
+            cells = [f"{table[key][d][0]:.3f} +- {table[key][d][1]:.3f}" if d in table[key] else "" for d in diameters]
+            mid = 10 ** ((key + 0.5) / 4)
+            out.append(f"| {a:.2g}-{b_:.2g} | " + " | ".join(cells) + f" | {float(PAPER_BEDLOAD.mu(mid)):.3f} |")
+        out.append("")
+    return "\n".join(out) + "\n"
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("dirs", nargs="+", type=Path)
@@ -95,9 +139,15 @@ def main(argv=None) -> int:
     parser.add_argument("--md", type=Path)
     parser.add_argument("--json", type=Path)
     parser.add_argument("--figure", type=Path, help="prefix of the figFitmuI figure files")
+    parser.add_argument("--targets", help="only the runs of these target Shields numbers (comma-separated): the "
+                        "same design for every diameter")
+    parser.add_argument("--bins", type=Path, help="per-diameter quarter-decade means of mu, as markdown")
     args = parser.parse_args(argv)
 
     runs = [describe(r) for d in args.dirs for r in finished_runs(d)]
+    if args.targets:
+        wanted = [float(t) for t in args.targets.split(",")]
+        runs = [r for r in runs if r["target"] is not None and any(abs(r["target"] - t) < 1e-9 for t in wanted)]
     if not runs:
         print("error: no finished run (no runs/*/profiles.nc) under " + ", ".join(map(str, args.dirs)),
               file=sys.stderr)
@@ -113,13 +163,18 @@ def main(argv=None) -> int:
         print(f"[{k}/{len(rows)}] cell {row['cell_d']:g} d, {row['averaging_s']:g} s, d = {row['diameters_mm']} mm, "
               f"{len(row['runs'])} runs: mu_s {row['fit']['mu_s']:.3f}, I0 {row['fit']['I0']:.3f} "
               f"({time.perf_counter() - start:.0f} s)", file=sys.stderr)
+    if args.bins:
+        groups = {}
+        for row in rows:
+            key = (row["cell_d"], row["averaging_s"])
+            if len(row["diameters_mm"]) >= len(groups.get(key, (None, []))[1]):
+                groups[key] = (points_of[(row["cell_d"], row["averaging_s"], tuple(row["diameters_mm"]))],
+                               row["diameters_mm"])
+        _write(args.bins, bins_markdown({k: v[0] for k, v in groups.items()}))
     text = markdown(rows)
     print(text)
     if args.md:
-        args.md.parent.mkdir(parents=True, exist_ok=True)
-        tmp = args.md.with_suffix(args.md.suffix + ".tmp")
-        tmp.write_text(text)
-        tmp.replace(args.md)
+        _write(args.md, text)
     if args.json:
         write_fit({"fit_options": {"range": list(FIT["range_"]), "inertial": FIT["inertial"],
                                    "phi_max": FIT["phi_max"], "n_bootstrap": args.n_bootstrap, "seed": args.seed},
