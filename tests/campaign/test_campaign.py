@@ -74,6 +74,22 @@ def test_example_campaigns_validate_with_the_paper_parameters():
     assert [r.name for r in smoke.runs] == ["smoke_d3_t0.15", "smoke_d3_t0.40", "smoke_d6_t0.15", "smoke_d6_t0.40"]
 
 
+def test_the_diameter_campaigns_of_issue_23_load():
+    """The converged series (20d, 40 s: d = 6 mm at nine Shields numbers, 3 and 12 mm at three) and the small
+    runs of the other diameters (10d, 10 s) resolve to the runs their comments describe."""
+    converged = load_campaign(ROOT / "examples" / "campaigns" / "paper_realistic_converged.toml")
+    by_d = {}
+    for r in converged.runs:
+        assert (r.case.channel.cell_length, r.case.channel.cell_width) == (20, 20)
+        assert r.case.numerics.averaging_duration == 40 and r.name == f"real_d{r.case.d * 1e3:g}_t{r.shields_target:.3f}"
+        by_d.setdefault(round(r.case.d * 1e3), []).append(r.shields_target)
+    assert sorted(by_d[3]) == sorted(by_d[12]) == pytest.approx([0.1, 0.3, 0.6]) and len(by_d[6]) == 9
+    small = load_campaign(ROOT / "examples" / "campaigns" / "paper_realistic_diameters_small.toml")
+    assert sorted((round(r.case.d * 1e3), r.shields_target) for r in small.runs) == [
+        (3, 0.1), (3, 0.3), (3, 0.6), (12, 0.1), (12, 0.3), (12, 0.6)]
+    assert {(r.case.channel.cell_length, r.case.numerics.averaging_duration) for r in small.runs} == {(10, 10)}
+
+
 def test_parameters_map_onto_case_fields():
     data = {"base": {"fluid": {"density": 1025.0}}, "run_name": "c{cell_size:g}_e{restitution}_s{seed}",
             "product": {"s_minus_one": [1.0], "cell_size": [8], "restitution": [0.3], "seed": [7],
