@@ -118,6 +118,8 @@ def _diameter_bins(axes, points, x_all, lo: float, hi: float) -> None:
 
 
 _BIN_MARKERS = ["o", "s", "^", "D", "v"]
+#: above this many runs the fit figure's legend names the diameters, not the runs
+MAX_RUN_LABELS = 6
 
 
 def plot_fit(points, result, out_prefix) -> dict[str, Path]:
@@ -133,9 +135,16 @@ def plot_fit(points, result, out_prefix) -> dict[str, Path]:
     lo, hi = result["range"]
     styles, norm, cmap = _run_style(points.runs)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
+    labelled = set()
     for k, (colour, marker) in enumerate(styles):
         sel = (points.run == k) & np.isfinite(x_all) & (x_all > 0)
-        label = f"{points.runs[k]['name']} (d = {points.runs[k]['diameter'] * 1e3:.3g} mm)"
+        d_mm = points.runs[k]["diameter"] * 1e3
+        if len(points.runs) <= MAX_RUN_LABELS:
+            label = f"{points.runs[k]['name']} (d = {d_mm:.3g} mm)"
+        else:   # one entry per diameter: a legend of every run would hide the points
+            count = sum(1 for r in points.runs if r["diameter"] == points.runs[k]["diameter"])
+            label = None if marker in labelled else f"d = {d_mm:.3g} mm: {count} runs (slices)"
+            labelled.add(marker)
         kw = dict(s=6, marker=marker, color=colour, label=label, alpha=0.6)
         if marker in ("+", "x"):
             kw["linewidths"] = 0.8
@@ -161,7 +170,8 @@ def plot_fit(points, result, out_prefix) -> dict[str, Path]:
         ax.axvspan(lo, hi, color="0.92", zorder=-1)
         ax.set(xlabel=f"$I_{{{sym}}}$", ylabel=ylab, xlim=(1e-5, 30))
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+    axes[0].legend(fontsize=6.5, loc="upper left")
+    axes[1].legend(fontsize=6.5, loc="lower left")
     axes[0].set_ylim(0, 1.5)
     axes[1].set_ylim(0, 0.7)
     fig.colorbar(matplotlib.cm.ScalarMappable(norm=norm, cmap=cmap), ax=axes, label="Shields number")
