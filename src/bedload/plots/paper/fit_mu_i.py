@@ -2,8 +2,9 @@
 with the fitted bedload rheology (μ_s = 0.35, μ_2 = 0.97, I0 = 0.69, φ_max = 0.61 imposed, b = 0.31, on
 I_dry in [1e-2, 3]) beside the classical law.
 
-Ours: the rheology points of the campaign's analysed runs with the law fitted on them
-(:func:`bedload.rheology.fitting.fit_points`; solid) and Jop et al. 2006 (dashed), the fitting range shaded,
+Ours: the rheology points of the campaign's analysed runs, the mean of each diameter in quarter-decade bins
+with its error, the law fitted on them (:func:`bedload.rheology.fitting.fit_points`; solid), the paper's
+fitted law (red dotted) and Jop et al. 2006 (dashed), the fitting range shaded,
 drawn by :func:`bedload.rheology.figures.plot_fit`: ``fit_mu_phi.png`` (shown in the report) and
 ``fit_st_r.png``, under ``report/figures/``."""
 
