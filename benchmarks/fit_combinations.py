@@ -19,7 +19,7 @@ those target Shields numbers, so that every diameter is fitted on the same desig
 Shields numbers, hence which ranges of I, the runs cover). ``--figure`` draws figFitmuI (:func:`bedload.rheology.figures.plot_fit`) of the
 group with the most diameters (ties: the largest cell, then the longest averaging). ``--bins`` writes, for
 each group, the mean mu of each diameter in quarter-decade bins of I_dry within the range, with its standard
-error (:func:`bedload.rheology.binning.bin_points`), beside the paper's curve: where the diameters part.
+error (:func:`bedload.rheology.binning.diameter_bins`), beside the paper's curve: where the diameters part.
 """
 
 from __future__ import annotations
@@ -32,13 +32,14 @@ from pathlib import Path
 
 import xarray as xr
 
+from bedload.io.atomic import write_text
 from bedload.laws.rheology import PAPER_BEDLOAD
 from bedload.rheology.analysis import run_case
-from bedload.rheology.binning import bin_points
+from bedload.rheology.binning import diameter_bins
 from bedload.rheology.fitting import collect_points, fit_points, write_fit
 
 PARAMS = ("mu_s", "mu_2", "I0", "b")
-PAPER = {"mu_s": 0.35, "mu_2": 0.97, "I0": 0.69, "b": 0.31}
+PAPER = {"mu_s": PAPER_BEDLOAD.mu_s, "mu_2": PAPER_BEDLOAD.mu_2, "I0": PAPER_BEDLOAD.i0, "b": PAPER_BEDLOAD.dilatancy}
 FIT = {"range_": (1e-2, 3.0), "inertial": "dry", "phi_max": 0.61}
 
 
@@ -77,14 +78,6 @@ def combinations(runs: list[dict]) -> list[dict]:
     return out
 
 
-def _write(path: Path, text: str) -> None:
-    """Write ``text`` atomically (temp file + rename)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
-
-
 def _cell(result: dict, name: str) -> str:
     lo, hi = result[name + "_ci"]
     mark = " *" if lo <= PAPER[name] <= hi else ""
@@ -109,22 +102,17 @@ def bins_markdown(groups: dict) -> str:
     lo, hi = FIT["range_"]
     out = []
     for (cell, averaging), points in sorted(groups.items()):
-        diameters = sorted({round(float(r["diameter"]) * 1e3, 6) for r in points.runs})
-        per_run_d = [round(float(r["diameter"]) * 1e3, 6) for r in points.runs]
-        d_of_point = [per_run_d[k] for k in points.run]
+        per_diameter = {round(d * 1e3, 6): b for d, b in diameter_bins(points, points.I_dry, lo, hi, 4).items()}
         table = {}
-        for d in diameters:
-            sel = [(dd == d) and lo <= x <= hi for dd, x in zip(d_of_point, points.I_dry)]
-            b = bin_points(points.I_dry[sel], points.mu[sel], points.phi[sel], points.block[sel], 4)
+        for d, b in per_diameter.items():
             for i, m, e in zip(b["I"], b["mu"], b["mu_stderr"]):
-                key = int(math.floor(math.log10(i) * 4 + 1e-9))
-                table.setdefault(key, {})[d] = (m, e)
+                table.setdefault(int(math.floor(math.log10(i) * 4 + 1e-9)), {})[d] = (m, e)  # the bin of its mean
         out.append(f"cell {cell:g} d, {averaging:g} s of averaging:\n")
-        out.append("| I_dry | " + " | ".join(f"mu, d = {d:g} mm" for d in diameters) + " | paper's curve |")
-        out.append("|---|" + "---|" * (len(diameters) + 1))
+        out.append("| I_dry | " + " | ".join(f"mu, d = {d:g} mm" for d in per_diameter) + " | paper's curve |")
+        out.append("|---|" + "---|" * (len(per_diameter) + 1))
         for key in sorted(table):
             a, b_ = 10 ** (key / 4), 10 ** ((key + 1) / 4)
-            cells = [f"{table[key][d][0]:.3f} +- {table[key][d][1]:.3f}" if d in table[key] else "" for d in diameters]
+            cells = [f"{table[key][d][0]:.3f} +- {table[key][d][1]:.3f}" if d in table[key] else "" for d in per_diameter]
             mid = 10 ** ((key + 0.5) / 4)
             out.append(f"| {a:.2g}-{b_:.2g} | " + " | ".join(cells) + f" | {float(PAPER_BEDLOAD.mu(mid)):.3f} |")
         out.append("")
@@ -164,17 +152,17 @@ def main(argv=None) -> int:
               f"{len(row['runs'])} runs: mu_s {row['fit']['mu_s']:.3f}, I0 {row['fit']['I0']:.3f} "
               f"({time.perf_counter() - start:.0f} s)", file=sys.stderr)
     if args.bins:
-        groups = {}
-        for row in rows:
+        widest = {}
+        for row in rows:      # each group's row with the most diameters: its points hold them all
             key = (row["cell_d"], row["averaging_s"])
-            if len(row["diameters_mm"]) >= len(groups.get(key, (None, []))[1]):
-                groups[key] = (points_of[(row["cell_d"], row["averaging_s"], tuple(row["diameters_mm"]))],
-                               row["diameters_mm"])
-        _write(args.bins, bins_markdown({k: v[0] for k, v in groups.items()}))
+            if key not in widest or len(row["diameters_mm"]) > len(widest[key]["diameters_mm"]):
+                widest[key] = row
+        write_text(args.bins, bins_markdown({k: points_of[(k[0], k[1], tuple(r["diameters_mm"]))]
+                                             for k, r in widest.items()}))
     text = markdown(rows)
     print(text)
     if args.md:
-        _write(args.md, text)
+        write_text(args.md, text)
     if args.json:
         write_fit({"fit_options": {"range": list(FIT["range_"]), "inertial": FIT["inertial"],
                                    "phi_max": FIT["phi_max"], "n_bootstrap": args.n_bootstrap, "seed": args.seed},

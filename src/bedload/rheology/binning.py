@@ -40,3 +40,18 @@ def bin_points(x, mu, phi, groups, bins_per_decade: int, min_points: int = MIN_P
         out["phi_stderr"].append(phi[sel].std(ddof=1) / math.sqrt(n_eff) if n > 1 else float("nan"))
         out["n"].append(n)
     return {k: np.asarray(v, dtype=int if k == "n" else float) for k, v in out.items()}
+
+
+def diameter_bins(points, inertial, lo: float, hi: float, bins_per_decade: int) -> dict:
+    """{diameter (m): :func:`bin_points` of that diameter's points with ``inertial`` in [``lo``, ``hi``]}, in
+    increasing diameter, for ``points`` (a :class:`bedload.rheology.fitting.RheologyPoints`: its ``runs``
+    give each run's diameter) and ``inertial`` (its I_dry or I_turb). Diameters with fewer than
+    :data:`MIN_POINTS_PER_BIN` points in the range are left out."""
+    inertial = np.asarray(inertial, dtype=float)
+    diameters = np.array([float(points.runs[k]["diameter"]) for k in points.run])
+    out = {}
+    for d in sorted(set(diameters.tolist())):
+        sel = (diameters == d) & np.isfinite(inertial) & (inertial >= lo) & (inertial <= hi)
+        if sel.sum() >= MIN_POINTS_PER_BIN:
+            out[d] = bin_points(inertial[sel], points.mu[sel], points.phi[sel], points.block[sel], bins_per_decade)
+    return out

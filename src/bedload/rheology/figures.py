@@ -11,13 +11,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from bedload.io.atomic import save_figure  # noqa: E402
-from bedload.rheology.binning import bin_points  # noqa: E402
 from bedload.laws.rheology import (  # noqa: E402
     JOP_CLASSICAL,
     PAPER_BEDLOAD,
     friction_coefficient,
     volume_fraction_bedload,
 )
+from bedload.rheology.binning import diameter_bins  # noqa: E402
 
 
 def _surface(ax, h_over_d):
@@ -103,14 +103,9 @@ FIGURE_BINS_PER_DECADE = 4
 
 def _diameter_bins(axes, points, x_all, lo: float, hi: float) -> None:
     """Over the scatter, the mean mu and phi of each diameter in quarter-decade bins of I within the fitting
-    range [``lo``, ``hi``], with their standard errors (:func:`bedload.rheology.binning.bin_points`: the
+    range [``lo``, ``hi``], with their standard errors (:func:`bedload.rheology.binning.diameter_bins`: the
     bootstrap blocks are the independent units): the points the paper's figure figFitmuI compares."""
-    diameters = np.array([float(points.runs[k]["diameter"]) for k in points.run])
-    for n, d in enumerate(sorted(set(diameters.tolist()))):
-        sel = (diameters == d) & np.isfinite(x_all) & (x_all >= lo) & (x_all <= hi)
-        if sel.sum() < 3:
-            continue
-        b = bin_points(x_all[sel], points.mu[sel], points.phi[sel], points.block[sel], FIGURE_BINS_PER_DECADE)
+    for n, (d, b) in enumerate(diameter_bins(points, x_all, lo, hi, FIGURE_BINS_PER_DECADE).items()):
         style = dict(fmt=_BIN_MARKERS[n % len(_BIN_MARKERS)], ms=6, mfc="w", mec="k", ecolor="k", capsize=2,
                      lw=0, elinewidth=1, zorder=5, label=f"d = {d * 1e3:.3g} mm, bin means")
         axes[0].errorbar(b["I"], b["mu"], yerr=b["mu_stderr"], **style)
