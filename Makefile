@@ -33,18 +33,25 @@ bench: $(STAMP)
 	$(BIN)/bedload bench
 
 # The paper's results from our own runs: the converged realistic series (issue 23: 20d x 20d cells, 40 s of
-# averaging, d = 3, 6 and 12 mm; about 10 core-hours, docs/campaigns.md) and the small table-2 campaign, their
-# reports, the data tables and the fit under docs/validation/. Resumable: run it again to go on. On a cluster:
-# SCHEDULER=tcp://host:port (a running Dask scheduler) instead of PAPER_WORKERS local workers.
+# averaging, d = 3, 6 and 12 mm; about 10 core-hours, docs/campaigns.md), r2d6s2 in the paper's 30d x 30d cell
+# (about 1.3 core-hours) and the small table-2 campaign, their
+# reports, the data tables and the fit under docs/validation/. Resumable: run it again to go on, here or on
+# another machine: each finished converged run is archived in docs/validation/converged/ (commit it), and
+# runs archived there are restored instead of run again. On a cluster: SCHEDULER=tcp://host:port (a running
+# Dask scheduler) instead of PAPER_WORKERS local workers.
 PAPER_WORKERS ?= 2
 SCHEDULER ?=
 WHERE  = $(if $(SCHEDULER),--scheduler $(SCHEDULER),--workers $(PAPER_WORKERS))
 CONV  := out/paper_realistic_converged
+R30   := out/paper_r2d6s2_30d
 REAL  := out/paper_realistic_small
 TAB2  := out/paper_table2_small
 VALID := docs/validation
 paper: $(STAMP)
-	$(BIN)/bedload campaign examples/campaigns/paper_realistic_converged.toml --out $(CONV) $(WHERE)
+	$(BIN)/bedload campaign examples/campaigns/paper_realistic_converged.toml --out $(CONV) $(WHERE) \
+		--archive $(VALID)/converged
+	$(BIN)/bedload campaign examples/campaigns/paper_r2d6s2_30d.toml --out $(R30) $(WHERE) \
+		--archive $(VALID)/r2d6s2_30d
 	$(BIN)/bedload campaign examples/campaigns/paper_table2_small.toml --out $(TAB2) $(WHERE)
 	$(BIN)/bedload report $(CONV)
 	$(BIN)/bedload report $(TAB2)

@@ -277,6 +277,9 @@ def campaign(
     workers: Optional[int] = typer.Option(None, "--workers", help="Local workers (default: one per core, "
                                           "or per GPU with --device cuda)."),
     device: Optional[str] = typer.Option(None, "--device", help="cpu or cuda (default: the campaign's)."),
+    archive: Optional[Path] = typer.Option(None, "--archive", help="Directory keeping each finished run's "
+                                           "small outputs (profiles, case, log, summary row); runs complete "
+                                           "there are restored, not run again."),
 ):
     """Run a campaign of EL runs in parallel on Dask; DIR/summary.csv lists every run."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -292,7 +295,7 @@ def campaign(
             bar.update(task, completed=done, total=total, last=f"{row['name']}: {row['status']}")
 
         summary = campaign_command(campaign_file, out, scheduler=scheduler, workers=workers, device=device,
-                                   progress=progress, echo=lambda line: bar.console.print(line, markup=False))
+                                   archive=archive, progress=progress, echo=lambda line: bar.console.print(line, markup=False))
     console.print(f"  summary    {summary.path}  ({summary.done}/{runs} done, {summary.failed} failed)")
 
 

@@ -88,6 +88,10 @@ def test_the_diameter_campaigns_of_issue_23_load():
     assert sorted((round(r.case.d * 1e3), r.shields_target) for r in small.runs) == [
         (3, 0.1), (3, 0.3), (3, 0.6), (12, 0.1), (12, 0.3), (12, 0.6)]
     assert {(r.case.channel.cell_length, r.case.numerics.averaging_duration) for r in small.runs} == {(10, 10)}
+    (cell,) = load_campaign(ROOT / "examples" / "campaigns" / "paper_r2d6s2_30d.toml").runs   # the 30d r2d6s2 run
+    assert (cell.case.channel.cell_length, cell.case.channel.cell_width, cell.shields_target) == (30, 30, 0.455)
+    assert cell.case.d == pytest.approx(6e-3) and cell.case.particles.density / cell.case.fluid.density == 2.5
+    assert cell.case.numerics.averaging_duration == 40 and cell.case.numerics.block_duration == 4
 
 
 def test_parameters_map_onto_case_fields():
@@ -374,3 +378,86 @@ def test_report_renders_offline_in_headless_chromium(smoke_dir, tmp_path):
         pixels = Image.open(shot).convert("L")
         lo, hi = pixels.getextrema()
         assert hi - lo > 100, f"{shot.name} is blank"                    # something is drawn
+
+
+# --- the archive of finished runs ---------------------------------------------------------------------------
+def _archived_run(archive, spec, water_depth, qs_star, **case_changes):
+    """A finished run as the archive holds it: its resolved case (its own depth) and its profiles."""
+    import xarray as xr
+
+    case = spec.case.with_updates(channel={"water_depth": water_depth}, **case_changes)
+    run = archive / spec.name
+    run.mkdir(parents=True)
+    (run / "case.toml").write_text(case.to_toml())
+    (run / "log.txt").write_text("log\n")
+    values = {"shields": 0.3, "qs_star": qs_star, "qs": 1e-4}
+    data = {k: v for key, value in values.items() for k, v in ((key, value), (key + "_stderr", value / 100))}
+    xr.Dataset({k: ((), v) for k, v in data.items()},
+               attrs={"case": case.to_toml(), "averaging_duration": 0.2}).to_netcdf(run / "profiles.nc",
+                                                                                    engine="h5netcdf")
+    return run
+
+
+def test_archive_restores_only_the_runs_of_this_campaign_and_keeps_other_rows(tmp_path):
+    from bedload.campaign.archive import archive_campaign, restore_runs
+    from bedload.campaign.execute import read_run_row
+
+    path = tmp_path / "c.toml"
+    path.write_text(TINY_BASE + '\n[[runs]]\nname = "a"\nwater_depth = 6\n[[runs]]\nname = "b"\nwater_depth = 6\n'
+                    '[[runs]]\nname = "c"\nwater_depth = 6\n')
+    campaign = load_campaign(path)
+    a, b, c = campaign.runs
+    archive = tmp_path / "archive"
+    _archived_run(archive, a, 6.4, 0.8)                                           # its own depth: the same run
+    _archived_run(archive, b, 6.0, 0.9, particles={"friction": 0.5})              # another case: not this run
+    (archive / "summary.csv").write_text("name,status,qs_star\nold,done,0.5\n")
+    out = tmp_path / "out"
+    restored = restore_runs(campaign, out, archive, is_done=lambda name: False)
+    assert restored == ["a"]
+    assert sorted(p.name for p in (out / "runs" / "a").iterdir()) == ["case.toml", "log.txt", "profiles.nc"]
+    row = read_run_row(out, {"name": "a", "shields_target": None})
+    assert row["status"] == "done" and row["qs_star"] == 0.8 and row["water_depth_d"] == 6.4
+    assert not (out / "runs" / "b").exists() and not (out / "runs" / "c").exists()
+    assert restore_runs(campaign, out, archive, is_done=lambda name: name == "a") == []   # complete: left alone
+
+    # archiving a campaign directory: its done runs are copied, the archive's other rows stay
+    camp = tmp_path / "camp"
+    _archived_run(camp / "runs", c, 6.1, 1.1)
+    (camp / "summary.csv").write_text("name,status,qs_star\nc,done,1.1\na,pending,\n")
+    assert archive_campaign(camp, archive) == ["c"]
+    assert (archive / "c" / "profiles.nc").read_bytes() == (camp / "runs" / "c" / "profiles.nc").read_bytes()
+    rows = read_csv(archive / "summary.csv")
+    assert list(rows) == ["c", "old"] and rows["c"]["qs_star"] == "1.1" and rows["old"]["qs_star"] == "0.5"
+    assert not list(archive.glob("**/.*.tmp"))                                    # no temporary file left
+    with pytest.raises(InputError, match="no summary.csv"):
+        archive_campaign(tmp_path / "nowhere", archive)
+    (tmp_path / "started").mkdir()                                                # nothing finished yet:
+    (tmp_path / "started" / "summary.csv").write_text("name,status\nc,pending\n")  # no archive is made
+    assert archive_campaign(tmp_path / "started", tmp_path / "empty") == [] and not (tmp_path / "empty").exists()
+
+
+def test_archive_must_be_a_directory_other_than_out(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text(TINY_BASE + '\n[[runs]]\nname = "a"\nwater_depth = 6\n')
+    (tmp_path / "file").write_text("")
+    with pytest.raises(InputError, match="--archive"):
+        execute_campaign(path, tmp_path / "out", archive=tmp_path / "file")
+    with pytest.raises(InputError, match="--archive: must be another directory"):
+        execute_campaign(path, tmp_path / "out", archive=tmp_path / "out")
+
+
+@pytest.mark.slow          # end to end: a real run on a Dask worker
+def test_a_campaign_resumes_elsewhere_from_its_archive(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text(TINY_BASE + '\n[[runs]]\nname = "a"\nwater_depth = 6\n')
+    archive = tmp_path / "archive"
+    first = execute_campaign(path, tmp_path / "machine1", workers=1, archive=archive)
+    assert first.done == 1 and first.restored == []
+    assert read_csv(archive / "summary.csv")["a"]["status"] == "done"
+    # another machine: a fresh directory, the archive only (the checkpoint and time series stay behind)
+    second = execute_campaign(path, tmp_path / "machine2", workers=1, archive=archive)
+    assert second.executed == 0 and second.restored == ["a"] and second.done == 1
+    a1 = read_csv(tmp_path / "machine1" / "summary.csv")["a"]
+    a2 = read_csv(tmp_path / "machine2" / "summary.csv")["a"]
+    for key in ("shields", "qs_star", "qs_star_stderr", "water_depth_d", "wall_time_s", "particles"):
+        assert a2[key] == a1[key] != ""

@@ -4,9 +4,10 @@
     run_campaign(campaign, out, workers=None, scheduler=None, device=None, progress=None, log=None)
                                                  -> xarray.Dataset, dimension run (bedload.run_campaign)
     execute_campaign(campaign_file, out_dir, scheduler=None, workers=None, progress=None,
-                     device=None, resources=None) -> CampaignSummary (DIR/summary.csv)
+                     device=None, resources=None, archive=None) -> CampaignSummary (DIR/summary.csv)
     campaign_command(...)                        the body of `bedload campaign`
     estimate_campaign_cost(campaign, rows)       wall-time estimate from measured per-run costs
+    archive.archive_campaign(dir, archive)       the finished runs' small outputs, kept to resume elsewhere
 
 The campaign report (`bedload report`) is drawn by :mod:`bedload.plots.report`, above this package.
 

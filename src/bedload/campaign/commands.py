@@ -21,12 +21,13 @@ from .spec import load_campaign, parse_campaign
 
 
 def campaign_command(campaign_file: Path, out: Path, scheduler: str | None = None, workers: int | None = None,
-                     device: str | None = None,
+                     device: str | None = None, archive: Path | None = None,
                      progress: Callable[[int, int, dict[str, Any]], None] | None = None,
                      echo: Callable[[str], None] | None = None):
     """Validate, run the campaign, print one line per finished run through ``echo``; returns the summary.
 
-    ``progress(done, total, row)`` is the per-run callback (the CLI drives a rich bar with it)."""
+    ``progress(done, total, row)`` is the per-run callback (the CLI drives a rich bar with it). ``archive``: the
+    directory of the finished runs' small outputs (:mod:`bedload.campaign.archive`)."""
     campaign = load_campaign(campaign_file)          # InputError before anything is written
     if device is not None and device not in ("cpu", "cuda"):
         raise InputError(f"--device: must be cpu or cuda (got {device!r})")
@@ -52,7 +53,9 @@ def campaign_command(campaign_file: Path, out: Path, scheduler: str | None = Non
             progress(done, total, row)
 
     summary = execute_campaign(campaign_file, out, scheduler=scheduler, workers=workers, progress=on_run,
-                               device=device)
+                               device=device, archive=archive)
+    if echo and summary.restored:
+        echo(f"restored from {archive}: {', '.join(summary.restored)}")
     if echo:
         echo(f"{summary.done} done, {summary.failed} failed, {summary.pending} pending "
              f"({summary.skipped} were already complete); summary: {summary.path}")
@@ -121,7 +124,8 @@ def summary_dataset(summary) -> xr.Dataset:
 
 def run_campaign(campaign: dict | str | os.PathLike, out: str | os.PathLike, *, workers: int | None = None,
                  scheduler=None, device: str | None = None,
-                 progress: Callable[[int, int, dict], None] | None = None, log: LogLike = None) -> xr.Dataset:
+                 progress: Callable[[int, int, dict], None] | None = None, log: LogLike = None,
+                 archive: str | os.PathLike | None = None) -> xr.Dataset:
     """Run a campaign of coupled runs in parallel on Dask (what ``bedload campaign`` does) and return its
     summary: one entry per run on dimension ``run`` (status, shields, qs_star with stderr, water_depth_d,
     wall times, ...; numbers with units). Finished runs are not run again; running again resumes.
@@ -131,6 +135,8 @@ def run_campaign(campaign: dict | str | os.PathLike, out: str | os.PathLike, *, 
     ``workers``: local worker processes (default one per core); ``scheduler``: address of a running Dask
     scheduler, a ``distributed.Client`` or a Cluster; ``device``: "cpu" or "cuda" (default the campaign's).
     ``progress(done, total, row)`` after each finished run; ``log``: True or a callable for one line per run.
+    ``archive``: a directory keeping each finished run's small outputs (profiles.nc, case, log, summary row)
+    as it finishes; runs complete there are restored into ``out`` instead of run (docs/commands/campaign.md).
     """
     check_log(log)
     out = Path(out)
@@ -157,7 +163,7 @@ def run_campaign(campaign: dict | str | os.PathLike, out: str | os.PathLike, *, 
         campaign = path
     echo = line_sink(log)
     summary = campaign_command(Path(campaign), out, scheduler=scheduler, workers=workers, device=device,
-                               progress=progress, echo=echo)
+                               archive=archive, progress=progress, echo=echo)
     return summary_dataset(summary)
 
 

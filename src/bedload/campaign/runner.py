@@ -18,14 +18,11 @@ for ``resources={"GPU": 1}``, so a worker started with ``--resources GPU=1`` run
 
 from __future__ import annotations
 
-import csv
-import io
 import json
-import math
 import os
 import time
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
@@ -37,6 +34,7 @@ from bedload.warp_runtime import cuda_device_count
 
 from .execute import STATUS_DONE, STATUS_FAILED, STATUS_PENDING, execute_run, read_run_row
 from .spec import Campaign, RunSpec, load_campaign
+from .summary_file import read_summary, write_summary
 
 CASE_COLUMNS = ["s_minus_one", "diameter_mm", "restitution", "friction", "seed", "slope", "cell_length",
                 "cell_width", "mobile_layers", "averaging_duration_set"]
@@ -59,6 +57,7 @@ class CampaignSummary:
     columns: list[str]
     executed: int = 0                 # runs executed (or attempted) by this call
     skipped: int = 0                  # runs already complete before this call
+    restored: list[str] = field(default_factory=list)   # of those, the runs restored from the archive
     wall_time_s: float = 0.0
     workers: int = 0
 
@@ -92,28 +91,6 @@ def _case_columns(spec: RunSpec) -> dict[str, Any]:
 def summary_columns(campaign: Campaign) -> list[str]:
     extra = [k for k in campaign.parameter_names if k not in COVERED]
     return ["name", "status"] + CASE_COLUMNS + extra + RESULT_COLUMNS
-
-
-def _cell(value: Any) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, float):
-        return "" if math.isnan(value) else f"{value:.6g}"
-    return str(value)
-
-
-def write_summary(path: Path, columns: list[str], rows: list[dict[str, Any]]) -> Path:
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(columns)
-    for row in rows:
-        writer.writerow([_cell(row.get(c)) for c in columns])
-    return write_text(path, buffer.getvalue())
-
-
-def read_summary(path: Path) -> list[dict[str, str]]:
-    with open(path, newline="") as handle:
-        return list(csv.DictReader(handle))
 
 
 def _spec_payload(spec: RunSpec, campaign: Campaign | None = None) -> dict[str, Any]:
@@ -183,7 +160,8 @@ def open_client(scheduler=None, workers: int | None = None, device: str = "cpu",
 
 def execute_campaign(campaign_file, out_dir, scheduler=None, workers: int | None = None,
                  progress: Callable[[int, int, dict[str, Any]], None] | None = None, device: str | None = None,
-                 resources: dict[str, float] | None = None, retries: int = 2) -> CampaignSummary:
+                 resources: dict[str, float] | None = None, retries: int = 2,
+                 archive=None) -> CampaignSummary:
     """Run every incomplete run of a campaign in ``out_dir`` on Dask; returns the summary.
 
     ``scheduler``: None (a LocalCluster of ``workers`` single-threaded processes, default one per core, or
@@ -193,6 +171,8 @@ def execute_campaign(campaign_file, out_dir, scheduler=None, workers: int | None
     ``retries``: how often Dask re-runs a task whose worker died (the run resumes from its checkpoint).
     Complete runs (``profiles.nc`` present) are never run again; failed runs are reported (status
     ``failed`` and the error in summary.csv) and attempted again the next time the campaign is started.
+    ``archive``: a directory keeping the small outputs of the finished runs (:mod:`bedload.campaign.archive`):
+    runs complete there are restored instead of run, and each run is archived as it finishes.
     Raises InputError for bad input before anything is written."""
     started = time.perf_counter()
     campaign = load_campaign(campaign_file)
@@ -206,8 +186,18 @@ def execute_campaign(campaign_file, out_dir, scheduler=None, workers: int | None
                          "workers, or --device cpu)")
     out = Path(out_dir)
     check_directory(campaign, out)
+    archive = None if archive is None else Path(archive)
+    if archive is not None and archive.exists() and not archive.is_dir():
+        raise InputError(f"--archive: {archive} exists and is not a directory")
+    if archive is not None and archive.resolve() == out.resolve():
+        raise InputError("--archive: must be another directory than --out")
 
     out.mkdir(parents=True, exist_ok=True)
+    # imported here, so that `python -m bedload.campaign.archive` finds it not yet imported by the package
+    from .archive import archive_runs, restore_runs, write_archive_summary
+
+    restored = [] if archive is None else restore_runs(
+        campaign, out, archive, is_done=lambda name: (out / "runs" / name / "profiles.nc").is_file())
     write_text(out / "campaign.toml", Path(campaign_file).read_text())
     payload = {"name": campaign.name, "description": campaign.description, "source": str(campaign_file),
                "device": device, "resources": resources,
@@ -224,11 +214,17 @@ def execute_campaign(campaign_file, out_dir, scheduler=None, workers: int | None
             todo.append(spec)
     summary_path = out / "summary.csv"
 
+    archived: set[str] = set()        # runs copied into the archive by this call (each once)
+
     def flush():
         write_summary(summary_path, columns, [rows[s.name] for s in campaign.runs])
+        if archive is not None:
+            done = [rows[s.name] for s in campaign.runs if rows[s.name].get("status") == STATUS_DONE]
+            archived.update(archive_runs(out, archive, [row["name"] for row in done if row["name"] not in archived]))
+            write_archive_summary(archive, columns, [row for row in done if row["name"] in archived])
 
     flush()
-    summary = CampaignSummary(summary_path, [], columns, skipped=len(campaign.runs) - len(todo))
+    summary = CampaignSummary(summary_path, [], columns, skipped=len(campaign.runs) - len(todo), restored=restored)
     if todo:
         summary.workers = _execute(campaign, out, todo, rows, flush, scheduler, workers, device, resources,
                                    retries, progress)
