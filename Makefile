@@ -33,7 +33,7 @@ bench: $(STAMP)
 	$(BIN)/bedload bench
 
 # The paper's results from our own runs: the converged realistic series (issue 23: 20d x 20d cells, 40 s of
-# averaging, d = 3, 6 and 12 mm; about 10 core-hours, docs/campaigns.md), r2d6s2 in the paper's 30d x 30d cell
+# averaging, d = 3, 6 and 12 mm; 7-9 core-hours, docs/campaigns.md), r2d6s2 in the paper's 30d x 30d cell
 # (about 1.3 core-hours) and the small table-2 campaign, their
 # reports, the data tables and the fit under docs/validation/. Resumable: run it again to go on, here or on
 # another machine: each finished converged run is archived in docs/validation/converged/ (commit it), and
