@@ -6,6 +6,7 @@ YADE is a peer on the developer machine, never a dependency (Debian 12: ``apt-ge
 from __future__ import annotations
 
 import json
+import re
 import resource
 import subprocess
 import tempfile
@@ -13,18 +14,32 @@ import time
 from pathlib import Path
 
 
+SETUP_ERROR = "bedload-setup-error:"    # how a patched example says its set-up went wrong
+INCOMPLETE_CLOUD = re.compile(r"Only \d+ spheres were added, although you requested \d+")
+
+
 def run_yade_script(text: str, directory: Path, log: Path) -> tuple[float, float]:
     """Run the YADE script ``text`` with ``yade -n -j1 -x`` (no GUI, one thread) from a file in ``directory``,
-    its output into ``log``; returns (wall s, CPU s of the child)."""
+    its output into ``log``; returns (wall s, CPU s of the child).
+
+    Stops (SystemExit, naming the line) when the log says the set-up went wrong: a patched example's
+    ``SETUP_ERROR`` line, or YADE's own warning that makeCloud placed fewer grains than asked (a thinner bed
+    under a deeper flow: not the case asked for). Otherwise raises CalledProcessError when YADE fails."""
     with tempfile.NamedTemporaryFile("w", suffix=".py", dir=directory, delete=False) as handle:
         handle.write(text)
     started = time.perf_counter()
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     with open(log, "w") as stdout:
-        subprocess.run(["yade", "-n", "-j1", "-x", handle.name], stdout=stdout, stderr=subprocess.STDOUT,
-                       check=True, env={"MPLBACKEND": "Agg", "PATH": "/usr/bin:/bin", "HOME": "/tmp"})
+        result = subprocess.run(["yade", "-n", "-j1", "-x", handle.name], stdout=stdout,
+                                stderr=subprocess.STDOUT,
+                                env={"MPLBACKEND": "Agg", "PATH": "/usr/bin:/bin", "HOME": "/tmp"})
     wall = time.perf_counter() - started
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    for line in log.read_text(errors="replace").splitlines():
+        if SETUP_ERROR in line or INCOMPLETE_CLOUD.search(line):
+            raise SystemExit(f"yade set-up failed ({log}): {line.strip()}")
+    if result.returncode != 0:
+        raise subprocess.CalledProcessError(result.returncode, result.args)
     return wall, (usage.ru_utime - before.ru_utime) + (usage.ru_stime - before.ru_stime)
 
 

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from yade_common import run_yade_script, write_summary
+from yade_common import SETUP_ERROR, run_yade_script, write_summary
 
 from bedload.coarse import bed_surface
 
@@ -65,12 +65,46 @@ def patched_example(source: str, case: dict, phi_max: float, end_time: float, ou
                         "vxPartPY = np.array([v[0] for v in hydroEngine.vPart])", 1)
     text = text.replace("print('Shields number', shieldsNumber)",
                         "print('SHIELDS', O.time, shieldsNumber, qsMean, flush=True)", 1)
+    text = taller_cloud(text)
     text = re.sub(r"^plot\.plot\(\)\s*$", "pass", text, flags=re.M)
     text = re.sub(r"^\s*scriptPath\s*=.*$", f"\tscriptPath = {str(out)!r}", text, flags=re.M)
     # the example calls O.run() before defining the functions its engines use (fine in the GUI, not under
     # -x): run at the very end instead, and wait for measure() to pause at endTime
     text = re.sub(r"^O\.run\(\)\s*$", "pass", text, count=1, flags=re.M)
     return text + "\nO.run()\nO.wait()\n"
+
+
+CLOUD_FRACTION = 0.2      # loose volume fraction of the cloud the grains are dropped from
+
+
+def taller_cloud(text: str) -> str:
+    """The example drops its grains from a loose cloud between one diameter above the ground and the free
+    surface, and YADE 2023.02a's makeCloud cannot fill that box: it gives up with a warning ("Only N spheres
+    were added") and the run goes on with a thinner bed under a deeper flow. For 10 layers of 6 mm grains in a
+    10d x 10d cell it places about 1105 of 1165 grains under 13 d of water (5 % short: about half a layer)
+    and 664 of 1165 under 4.54 d (theta 0.22 where our run at that depth holds 0.10). The cloud is made tall
+    enough for a loose fraction of 0.2 (as YADE's own biDisperse example sizes its clouds; checked to fill
+    at 10d and 20d), the deposition lasts the fall from its
+    top, and the script stops if it still places fewer grains than asked."""
+    def replace(old: str, new: str, text: str) -> str:
+        if old not in text:
+            raise SystemExit(f"yade example: {old.strip()!r} not found as expected (another YADE version?)")
+        return text.replace(old, new, 1)
+
+    text = replace("partCloud = pack.SpherePack()",
+                   f"cloudHeight = max(fluidHeight, diameterPart * (1 + Nlayer * phiPartMax / {CLOUD_FRACTION}))\n"
+                   "if cloudHeight > 3 * fluidHeight:\n"
+                   f"\traise SystemExit('{SETUP_ERROR} the deposition cloud (%g m) exceeds the cell' % cloudHeight)\n"
+                   "partCloud = pack.SpherePack()", text)
+    text = replace("maxCorner=(length, width, groundPosition + fluidHeight),",
+                   "maxCorner=(length, width, groundPosition + cloudHeight),", text)
+    text = replace("partCloud.toSimulation(material='Mat')",
+                   "if len(partCloud) < partNumber:\n"
+                   f"\tprint('{SETUP_ERROR} makeCloud placed %d of %d grains' % (len(partCloud), partNumber), flush=True)\n"
+                   "\traise SystemExit(1)\n"
+                   "partCloud.toSimulation(material='Mat')", text)
+    return replace("depoTime = sqrt(fluidHeight * 2 / abs(gravityVector[2]))",
+                   "depoTime = sqrt(cloudHeight * 2 / abs(gravityVector[2]))", text)
 
 
 def _number(value) -> float:
