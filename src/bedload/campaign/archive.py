@@ -1,6 +1,6 @@
 """A campaign's archive: the small outputs of its finished runs, kept where they outlive the machine.
 
-A long campaign (the converged realistic series takes about 10 core-hours) may end on another machine
+A long campaign (the converged realistic series takes 7-9 core-hours) may end on another machine
 than it started on. Its archive is a directory, usually under version control, that holds for each
 finished run only what the analysis needs, a few hundred kB::
 
@@ -35,6 +35,7 @@ from bedload.case import case_from_dict
 from bedload.errors import InputError
 from bedload.io.atomic import atomic_path
 
+from .execute import STATUS_DONE
 from .spec import Campaign
 from .summary_file import read_summary, write_summary
 
@@ -128,7 +129,7 @@ def archive_campaign(campaign_dir, archive) -> list[str]:
     if not summary.is_file():
         raise InputError(f"archive: {campaign_dir} has no summary.csv (not a directory of `bedload campaign`)")
     rows = read_summary(summary)
-    done = [row for row in rows if row.get("status") == "done"]
+    done = [row for row in rows if row.get("status") == STATUS_DONE]
     archived = archive_runs(campaign_dir, archive, [row["name"] for row in done])
     columns = list(rows[0].keys()) if rows else ["name", "status"]
     write_archive_summary(archive, columns, [row for row in done if row["name"] in archived])
