@@ -228,8 +228,22 @@ def test_restart_with_changed_parameters_is_refused(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "campaign.json").write_text(json.dumps({"runs": [{"name": "a", "case": "other", "shields_target": None}]}))
+    (out / "runs" / "a").mkdir(parents=True)
     with pytest.raises(InputError, match="other parameters"):
         execute_campaign(path, out)
+
+
+def test_changed_run_whose_directory_was_removed_is_accepted(tmp_path):
+    """The refusal says 'remove that run directory': once it is removed, campaign.json's stale entry no longer
+    blocks the run (the directory check passes, and campaign.json is rewritten when the campaign starts)."""
+    from bedload.campaign.runner import check_directory, load_campaign
+
+    path = tmp_path / "c.toml"
+    path.write_text(TINY_BASE + '\n[[runs]]\nname = "a"\nwater_depth = 6\n')
+    out = tmp_path / "out"
+    (out / "runs").mkdir(parents=True)
+    (out / "campaign.json").write_text(json.dumps({"runs": [{"name": "a", "case": "other", "shields_target": 9}]}))
+    check_directory(load_campaign(path), out)
 
 
 def _interval(seconds: float, device: str = "cpu") -> tuple[float, float]:

@@ -33,7 +33,7 @@ from bedload.io.paths import RUN_MARKERS, SWEEP_MARKERS, check_output_dir
 from bedload.io.atomic import write_text
 from bedload.warp_runtime import check_device, cuda_device_count
 
-from .execute import STATUS_DONE, STATUS_FAILED, STATUS_PENDING, execute_run, read_run_row
+from .execute import STATUS_DONE, STATUS_FAILED, STATUS_PENDING, execute_run, read_run_row, run_dir
 from .spec import Campaign, RunSpec, load_campaign
 from .summary_file import read_summary, write_summary
 
@@ -147,6 +147,8 @@ def check_directory(campaign: Campaign, out: Path) -> None:
             return False
 
     for spec in campaign.runs:
+        if not run_dir(out, spec.name).exists():
+            continue  # never started, or its directory removed: the entry in campaign.json is rewritten
         if spec.name in old and not same_case(old[spec.name].get("case", "")):
             raise InputError(f"{label}: run '{spec.name}' in {out} was made with other parameters than in this "
                              "campaign file (use another --out, or remove that run directory)")
