@@ -553,3 +553,18 @@ def test_the_high_i_sensitivity_campaigns_vary_one_factor_each():
     for name, run in runs.items():
         assert run.shields_target == 0.455
         assert reference.with_updates(name=name, **changed[name]) == run.case
+
+
+def test_the_10d_replicas_differ_from_the_sensitivity_reference_in_seed_or_depth_only():
+    """The replicas that give the 10d factors their intervals are the reference run but for the seed; the
+    paper-depth run is it but for a fixed depth of 17.5 d in place of the Shields target."""
+    campaigns = ROOT / "examples" / "campaigns"
+    reference = load_campaign(campaigns / "sensitivity_restitution_10d.toml").run("r2d6s2_10d_e0.5")
+    runs = {r.name: r for r in load_campaign(campaigns / "sensitivity_replicas_10d.toml").runs}
+    for seed in (1, 2, 3):
+        run = runs.pop(f"r2d6s2_10d_seed{seed}")
+        assert run.shields_target == reference.shields_target == 0.455
+        assert run.case == reference.case.with_updates(name=run.name, numerics={"seed": seed})
+    (deep,) = runs.values()
+    assert deep.shields_target is None
+    assert deep.case == reference.case.with_updates(name=deep.name, channel={"water_depth": 17.5})
