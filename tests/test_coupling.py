@@ -460,3 +460,12 @@ def test_phase_changes_are_requested_logged_and_checkpointed_with_their_period(t
         sim.request_phase("averaging", "again")
     with pytest.raises(Exception, match="request_phase: phase must be one of"):
         sim.request_phase("spinup", "back")
+
+
+def test_the_case_sets_the_tangential_stiffness_of_the_dem():
+    """particles.tangential_stiffness is k_t / k_n of the engine's spring (default 0.5, the paper's)."""
+    default = dem_params(small_case())
+    assert default.stiffness_t == 0.5 * default.stiffness_n
+    stiff = dem_params(small_case(particles={"tangential_stiffness": 2 / 7}))
+    assert stiff.stiffness_t == pytest.approx(2 / 7 * stiff.stiffness_n, rel=1e-15)
+    assert stiff.stiffness_n == default.stiffness_n

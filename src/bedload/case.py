@@ -126,6 +126,9 @@ class Particles(_Section):
     rigidity: float = Field(5e3, ge=10.0, le=1e9, description="rigid-grain factor: k_n = rigidity * P_max * d; "
                             "5e3 is the contact stiffness of the paper's YADE runs (two springs of the rigid-grain "
                             "rule 1e4 P_max d in series); docs/dem.md has the sensitivity runs")
+    tangential_stiffness: float = Field(0.5, gt=0, le=1.0, description="tangential contact stiffness as a "
+                                        "fraction of the normal one, k_t / k_n (-); 0.5 as the paper's runs "
+                                        "(section 2.2: half the normal stiffness, no tangential dashpot)")
     time_step_fraction: float = Field(0.156, gt=0, le=0.5, description="DEM step as a fraction of the contact "
                                       "duration t_c = pi sqrt(m_eff/k_n); 0.156 = YADE's 0.7 sqrt(m/K), as "
                                       "the paper's runs")

@@ -52,7 +52,7 @@ def dem_params(case: Case):
                      stiffness_n=derived.stiffness, time_step=None, gravity=case.gravity_vector,
                      cell_x=lx, cell_y=ly, step_fraction=p.time_step_fraction, skin=skin, max_skin=max_skin,
                      skin_horizon=horizon, sort_period=case.numerics.sort_period, min_diameter=d_min,
-                     max_diameter=d_max)
+                     max_diameter=d_max, tangential_stiffness_ratio=p.tangential_stiffness)
 
 
 def snap_diameters(radii, known) -> np.ndarray:

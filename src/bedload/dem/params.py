@@ -96,6 +96,8 @@ class DemParams:
     cells, :mod:`bedload.dem.ordering`), checked at the start of each ``ParticleSystem.run``; 0 never sorts
     (the storage order stays the order the grains were given in).
 
+    ``tangential_stiffness_ratio``: k_t / k_n of the tangential spring, in (0, 1] (default 0.5).
+
     Mixtures: ``diameter`` is the reference diameter (skins, deposition scales); ``min_diameter`` (None:
     ``diameter``) is the smallest grain, whose pair m_eff = m_min/2 has the shortest contact and sets the
     time step; ``max_diameter`` (None: ``diameter``) the largest, which the cell must hold three times with
@@ -120,6 +122,7 @@ class DemParams:
     sort_period: int = 0
     min_diameter: float | None = None
     max_diameter: float | None = None
+    tangential_stiffness_ratio: float = 0.5
 
     def __post_init__(self):
         def positive(name):
@@ -139,6 +142,9 @@ class DemParams:
         damping_ratio(self.restitution)
         if not 0.0 <= self.friction <= 10.0:
             raise InputError(f"friction must be in [0, 10], got {self.friction}")
+        ratio = self.tangential_stiffness_ratio
+        if not (isinstance(ratio, (int, float)) and not isinstance(ratio, bool) and 0.0 < ratio <= 1.0):
+            raise InputError(f"tangential_stiffness_ratio must be in (0, 1] (k_t / k_n), got {ratio!r}")
         if not 0.0 < self.step_fraction <= 0.5:
             raise InputError(f"step_fraction must be in (0, 0.5], got {self.step_fraction}")
         gravity = tuple(float(g) for g in self.gravity)
@@ -192,8 +198,9 @@ class DemParams:
 
     @property
     def stiffness_t(self) -> float:
-        """Tangential stiffness k_t = k_n / 2 (N/m)."""
-        return 0.5 * self.stiffness_n
+        """Tangential stiffness k_t = ``tangential_stiffness_ratio`` k_n (N/m); 0.5 by default, YADE's
+        ViscElMat k_s = poisson k_n with the paper's poisson = 0.5."""
+        return self.tangential_stiffness_ratio * self.stiffness_n
 
     @property
     def damping_factor(self) -> float:
