@@ -548,7 +548,8 @@ def test_the_high_i_sensitivity_campaigns_vary_one_factor_each():
     assert (reference.channel.cell_length, reference.numerics.averaging_duration) == (10, 20)
     changed = {"r2d6s2_10d_e0.2": {"particles": {"restitution": 0.2, "time_step_fraction": 0.065}},
                "r2d6s2_10d_stiff": {"particles": {"rigidity": 1e4}},
-               "r2d6s2_10d_mix0.58": {"fluid": {"mixing_phi_max": 0.58}}}
+               "r2d6s2_10d_mix0.58": {"fluid": {"mixing_phi_max": 0.58}},
+               "r2d6s2_10d_kt1": {"particles": {"tangential_stiffness": 1.0}}}
     assert set(runs) == set(changed)
     for name, run in runs.items():
         assert run.shields_target == 0.455
