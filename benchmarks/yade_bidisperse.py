@@ -38,9 +38,39 @@ EXAMPLE = Path("/usr/share/doc/yade/examples/FluidCouplingVANS1D/twoWayCoupling/
 D_LARGE, D_SMALL = 6e-3, 4e-3
 
 
-def patched_example(source: str, cell: float, end_time: float, period: float, out: Path) -> str:
+#: the settled start: the deposition ends when the kinetic energy of the mobile grains (translational and
+#: rotational) is below this many m g d_large per grain (m the mean grain mass), as ours
+#: (:func:`bedload.dem.bed.deposit`, ``ke_threshold``)
+SETTLED_KE = 1e-6
+#: the settled start: seconds of YADE's 1D fluid resolution over the still bed before the grains feel it, long
+#: enough for the steady state ours computes directly (:func:`bedload.coupling.bed.spin_up_fluid`)
+SETTLED_FLUID_SPINUP = 10.0
+
+SETTLED_PATCH = """
+def _mobile_kinetic_energy():
+	e = 0.0
+	for b in O.bodies:
+		if b is not None and b.dynamic:
+			w = b.state.angVel
+			e += 0.5 * b.state.mass * b.state.vel.squaredNorm() + 0.5 * (b.state.inertia[0] * w[0]**2 + b.state.inertia[1] * w[1]**2 + b.state.inertia[2] * w[2]**2)
+	return e
+def _settled():
+	masses = [b.state.mass for b in O.bodies if b is not None and b.dynamic]
+	return _mobile_kinetic_energy() < {ke} * (sum(masses) / len(masses)) * 9.81 * {d} * len(masses)
+"""
+
+
+def patched_example(source: str, cell: float, end_time: float, period: float, out: Path,
+                    start: str = "example") -> str:
     """The example's text with a ``cell`` x ``cell`` (in d_large) cell, a headless run to ``end_time`` and a
-    measurement every ``period`` s printed as one line and saved as a numpy file."""
+    measurement every ``period`` s printed as one line and saved as a numpy file.
+
+    ``start="example"`` keeps the example's start-up: the fluid is switched on at the free-fall time of the
+    deposition (0.16 s, the grains still settling) after one second of fluid resolution, and the flow builds
+    up over about 4 s. ``start="settled"`` is ours (issue 33): the deposition goes on until the grains are at
+    rest (kinetic energy below :data:`SETTLED_KE` m g d per grain), their velocities are zeroed, the fluid is
+    solved over the still bed for :data:`SETTLED_FLUID_SPINUP` s (its steady state), and only then do the
+    grains feel it, so that the flow is at full strength from its first step, as in a bedload run."""
     def setting(text, name, value):
         new, count = re.subn(rf"^{name}\s*=.*$", f"{name} = {value}", text, count=1, flags=re.M)
         if count != 1:
@@ -65,6 +95,25 @@ def patched_example(source: str, cell: float, end_time: float, period: float, ou
                           lambda m: m.group(1) + "print('FLUID_ON', O.time, flush=True)", text, count=1, flags=re.M)
     if count != 1:
         raise SystemExit("yade example: its deposition line was not found (another YADE version?)")
+    if start == "settled":
+        text, count = re.subn(r"^(\s*)if O\.time < lim:\s*$", lambda m: m.group(1) + "if O.time < lim or not _settled():",
+                              text, count=1, flags=re.M)
+        if count != 1:
+            raise SystemExit("yade example: its deposition test was not found (another YADE version?)")
+        zero = ("for _b in O.bodies:\n{i}\tif _b is not None and _b.dynamic:\n{i}\t\t_b.state.vel = Vector3.Zero; "
+                "_b.state.angVel = Vector3.Zero\n{i}")
+        text, count = re.subn(r"^(\s*)hydroEngine\.fluidResolution\(1\., dtFluid\).*$",
+                              lambda m: m.group(1) + zero.format(i=m.group(1)) + "hydroEngine.averageProfile()\n" +
+                              m.group(1) + f"hydroEngine.fluidResolution({SETTLED_FLUID_SPINUP}, dtFluid)", text,
+                              count=1, flags=re.M)
+        if count != 1:
+            raise SystemExit("yade example: its first fluid resolution was not found (another YADE version?)")
+        text, count = re.subn(r"^def gravityDeposition\(lim\):", lambda m: SETTLED_PATCH.format(ke=SETTLED_KE, d=D_LARGE)
+                              + m.group(0), text, count=1, flags=re.M)
+        if count != 1:
+            raise SystemExit("yade example: its gravityDeposition was not found (another YADE version?)")
+    elif start != "example":
+        raise SystemExit(f"--start must be 'example' or 'settled', got {start!r}")
     # as for the monodisperse example: run at the very end (under -x the functions must exist first)
     text = re.sub(r"^O\.run\(\)\s*$", "pass", text, count=1, flags=re.M)
     return text + "\nO.run()\nO.wait()\n"
@@ -167,6 +216,10 @@ def main(argv=None) -> int:
     parser.add_argument("--compare", type=Path, help="a bedload run directory of segregation_bidisperse")
     parser.add_argument("--figure", type=Path, help="with --compare: write the side-by-side figure here (.png)")
     parser.add_argument("--parse-only", action="store_true", help="only post-process an earlier run")
+    parser.add_argument("--start", choices=("example", "settled"), default="settled",
+                        help="the start-up protocol: 'settled' (default; ours: the fluid, at its steady state "
+                        "over the bed at rest, switched on once the bed has settled) or 'example' (YADE's own: "
+                        "the fluid on over the still settling grains)")
     args = parser.parse_args(argv)
     if not EXAMPLE.is_file():
         print(f"error: {EXAMPLE} not found; install YADE (apt-get install yade)", file=sys.stderr)
@@ -178,7 +231,7 @@ def main(argv=None) -> int:
     if not args.parse_only:
         for old in out.glob("profile_*.npy"):
             old.unlink()
-        script = patched_example(EXAMPLE.read_text(), args.cell, args.end, args.period, out)
+        script = patched_example(EXAMPLE.read_text(), args.cell, args.end, args.period, out, start=args.start)
         wall, cpu = run_yade_script(script, out, log)
     lines = log.read_text().splitlines()
     t0 = next(float(line.split()[1]) for line in lines if line.startswith("FLUID_ON"))
@@ -192,7 +245,7 @@ def main(argv=None) -> int:
     z = np.array([centroids(p, dz) for p in profiles])
     sel = flow >= args.average_from
     rate, err = log_rate(flow, z[:, 1], args.fit_start)
-    summary = {"example": str(EXAMPLE), "cell_d": args.cell, "end_time_s": args.end, "fluid_on_s": t0,
+    summary = {"example": str(EXAMPLE), "start": args.start, "cell_d": args.cell, "end_time_s": args.end, "fluid_on_s": t0,
                "window_s": [args.average_from, float(flow[-1])],
                "shields_mixture_diameter": float(theta_mix[sel].mean()),
                "shields_d_large": float(theta_large[sel].mean()), "qs_star": float(qs_star[sel].mean()),
