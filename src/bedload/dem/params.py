@@ -198,8 +198,8 @@ class DemParams:
 
     @property
     def stiffness_t(self) -> float:
-        """Tangential stiffness k_t = ``tangential_stiffness_ratio`` k_n (N/m); 0.5 by default, YADE's
-        ViscElMat k_s = poisson k_n with the paper's poisson = 0.5."""
+        """Tangential stiffness k_t = ``tangential_stiffness_ratio`` k_n (N/m); 0.5 by default, the paper's
+        (Maurin et al. 2016, sec. 2.2: "a tangential stiffness set to half the normal one")."""
         return self.tangential_stiffness_ratio * self.stiffness_n
 
     @property
