@@ -14,7 +14,6 @@ phi = 0.3 on the way down from the top).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import shutil
 import sys
@@ -22,11 +21,9 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from report_outputs import check_report_outputs, write_report
 import xarray as xr
 
-from bedload.errors import InputError
-from bedload.io.atomic import write_text
-from bedload.io.paths import check_output_file
 from bedload.rheology.analysis import analyze_run
 from bedload.rheology.binning import bin_points
 from bedload.rheology.fitting import fit_points, points_from_analyses
@@ -99,19 +96,10 @@ def main(argv=None) -> int:
     for path in args.profiles:
         if not path.is_file():
             parser.error(f"{path}: no such file")
-    for path, flag in ((args.json, "--json"), (args.md, "--md")):
-        if path is not None:
-            try:
-                check_output_file(path, flag, literal=True)       # the package's one output-path check
-            except InputError as error:
-                parser.error(str(error))
+    check_report_outputs(parser, args)
     rows = sorted((window(p) for p in args.profiles), key=lambda r: r["averaging_s"])
     report = markdown(rows)
-    print(report)
-    if args.md:
-        write_text(args.md, report)
-    if args.json:
-        write_text(args.json, json.dumps(rows, indent=2) + "\n")
+    write_report(report, rows, args)
     return 0
 
 

@@ -23,15 +23,12 @@ Prints a Markdown report (``--md`` writes it, atomically); ``--json`` writes the
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
+from report_outputs import check_report_outputs, write_report
 
-from bedload.errors import InputError
-from bedload.io.atomic import write_text
-from bedload.io.paths import check_output_file
 from bedload.laws.rheology import PAPER_BEDLOAD, friction_coefficient
 from bedload.rheology.fitting import collect_points, fit_points
 
@@ -156,12 +153,7 @@ def main(argv=None) -> int:
     parser.add_argument("--json", type=Path)
     parser.add_argument("--md", type=Path)
     args = parser.parse_args(argv)
-    for path, flag in ((args.json, "--json"), (args.md, "--md")):
-        if path is not None:
-            try:
-                check_output_file(path, flag, literal=True)       # the package's one output-path check
-            except InputError as error:
-                parser.error(str(error))
+    check_report_outputs(parser, args)
     compare = []
     for text in args.compare:
         try:
@@ -173,11 +165,7 @@ def main(argv=None) -> int:
         compare.append(values)
     result = analyse(args.runs_dir, args.n_bootstrap, args.seed, compare)
     report = markdown(result)
-    print(report)
-    if args.md:
-        write_text(args.md, report)
-    if args.json:
-        write_text(args.json, json.dumps(result, indent=2) + "\n")
+    write_report(report, result, args)
     return 0
 
 

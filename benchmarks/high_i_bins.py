@@ -30,16 +30,13 @@ replicas' bin means (or the median block error of one run's bin, if larger), n t
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
 
 import numpy as np
+from report_outputs import check_report_outputs, write_report
 
-from bedload.errors import InputError
-from bedload.io.atomic import write_text
-from bedload.io.paths import check_output_file
 from bedload.rheology.analysis import analyze_run
 from bedload.rheology.binning import bin_points
 
@@ -190,23 +187,14 @@ def main(argv=None) -> int:
     for run in [*args.runs, *(args.effects or []), *factors.values()]:
         if not (run / "profiles.nc").is_file():
             parser.error(f"{run}: no profiles.nc")
-    for path, flag in ((args.json, "--json"), (args.md, "--md")):
-        if path is not None:
-            try:
-                check_output_file(path, flag, literal=True)       # the package's one output-path check
-            except InputError as error:
-                parser.error(str(error))
+    check_report_outputs(parser, args)
     if args.effects is not None:
         result = effects(args.effects, factors)
         report = effects_markdown(result)
     else:
         result = study(args.runs, [None, *args.smoothing])
         report = markdown(result)
-    print(report)
-    if args.md:
-        write_text(args.md, report)
-    if args.json:
-        write_text(args.json, json.dumps(result, indent=2) + "\n")
+    write_report(report, result, args)
     return 0
 
 

@@ -13,6 +13,9 @@ RUN = ROOT / "docs" / "validation" / "sensitivity_restitution_10d" / "r2d6s2_10d
 
 
 def _module():
+    import sys
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))    # its sibling report_outputs
     spec = importlib.util.spec_from_file_location("high_i_bins", ROOT / "benchmarks" / "high_i_bins.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
