@@ -476,9 +476,11 @@ def test_archive_restores_only_the_runs_of_this_campaign_and_keeps_other_rows(tm
     # archiving a campaign directory: its done runs are copied, the archive's other rows stay
     camp = tmp_path / "camp"
     _archived_run(camp / "runs", c, 6.1, 1.1)
+    (camp / "runs" / "c" / "timeseries.nc").write_bytes(b"centroids of a mixture")  # kept: segregation is read from it
     (camp / "summary.csv").write_text("name,status,qs_star\nc,done,1.1\na,pending,\n")
     assert archive_campaign(camp, archive) == ["c"]
     assert (archive / "c" / "profiles.nc").read_bytes() == (camp / "runs" / "c" / "profiles.nc").read_bytes()
+    assert (archive / "c" / "timeseries.nc").read_bytes() == b"centroids of a mixture"
     rows = read_csv(archive / "summary.csv")
     assert list(rows) == ["c", "old"] and rows["c"]["qs_star"] == "1.1" and rows["old"]["qs_star"] == "0.5"
     assert not list(archive.glob("**/.*.tmp"))                                    # no temporary file left

@@ -5,7 +5,7 @@ than it started on. Its archive is a directory, usually under version control, t
 finished run only what the analysis needs, a few hundred kB::
 
     ARCHIVE/summary.csv        the campaign's summary rows of the archived runs
-    ARCHIVE/<name>/            profiles.nc, case.toml, log.txt, target.json, status.json
+    ARCHIVE/<name>/            profiles.nc, timeseries.nc, case.toml, log.txt, target.json, status.json
 
 ``bedload campaign FILE --out DIR --archive ARCHIVE`` uses it both ways:
 - before running, each run that is complete in the archive but not in ``DIR`` is restored into
@@ -42,7 +42,7 @@ from .summary_file import read_summary, write_summary
 ARCHIVE_SUMMARY = "summary.csv"
 PROFILES = "profiles.nc"
 #: the files of a finished run that are archived; the profiles come last (their presence marks a complete run)
-ARCHIVED_FILES = ("case.toml", "log.txt", "target.json", "status.json", PROFILES)
+ARCHIVED_FILES = ("case.toml", "log.txt", "target.json", "status.json", "timeseries.nc", PROFILES)
 
 
 def copy_atomic(source: Path, destination: Path) -> Path:
