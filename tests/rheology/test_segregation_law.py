@@ -77,3 +77,28 @@ def test_fit_descent_law_recovers_a_power_law_and_its_noise():
     assert misses < 200 * 0.1                                         # ~5 % outside 2 sigma
     with pytest.raises(InputError, match="usable points"):
         fit_descent_law([0.1, -1.0], [0.1, 0.2])
+
+
+def test_log_windows_measure_a_logarithmic_descent_evenly():
+    """z_c = a - B ln t: on windows each 1.5 times longer than the last, the velocity is B / t at each
+    window's geometric centre, to the 1.2 % by which the least-squares slope of ln t over a window 1.5 long
+    differs from it (a window off by half its width would miss by 20 %)."""
+    from bedload.rheology.segregation import log_windows
+
+    centres, starts, ends = log_windows(1.0, 60.0, 1.5)
+    assert starts[0] == 1.0 and np.allclose(ends[:-1], starts[1:]) and ends[-1] <= 60.0 < ends[-1] * 1.5
+    assert np.allclose(centres, np.sqrt(starts * ends))
+    ts, analysis = _series()
+    t = ts["time"].values
+    b = 0.002
+    ts["centroid"].values[:, 1] = 0.05 - b * np.log(t)
+    points = descent_law_points(ts, analysis, log_ratio=1.5)
+    tc = points["profile_time"].values
+    assert tc.size == 7 and np.allclose(points["window_start"].values, 1.5 ** np.arange(7))
+    assert np.allclose(points["w_centroid"].values, b / tc, rtol=0.015)
+    edge = points["lower_edge"].values                       # the mean of the linear edge over each window
+    for k in range(tc.size):
+        inside = (ts["profile_time"].values >= starts[k]) & (ts["profile_time"].values <= ends[k])
+        assert edge[k] == pytest.approx(np.mean(0.05 - W0 * ts["profile_time"].values[inside]), abs=2e-6)
+    with pytest.raises(InputError, match="ratio > 1"):
+        log_windows(1.0, 10.0, 1.0)

@@ -19,7 +19,8 @@ import xarray as xr
 from bedload.errors import InputError
 
 __all__ = ["FIT_START", "load_timeseries", "log_descent", "segregation_summary", "fine_layer_lower_edge",
-           "sliding_descent_velocity", "descent_law_points", "fit_descent_law"]
+           "descent_velocity_between", "sliding_descent_velocity", "log_windows", "descent_law_points",
+           "fit_descent_law"]
 
 FIT_START = 1.0
 """Start of the window (s) of the logarithmic fit: the first second is the start-up transient, in which the
@@ -91,14 +92,16 @@ def fine_layer_lower_edge(z, phi_fine, level: float = 0.5) -> float:
     return float(z[j] + (threshold - phi[j]) / (phi[j + 1] - phi[j]) * (z[j + 1] - z[j]))
 
 
-def sliding_descent_velocity(time, height, at, window: float) -> np.ndarray:
-    """Descent velocity -dh/dt (m/s) at the times ``at``: the least-squares slope of ``height``(``time``)
-    over [t - window/2, t + window/2] (NaN with fewer than three points in it)."""
+def descent_velocity_between(time, height, low, high) -> np.ndarray:
+    """Descent velocity -dh/dt (m/s) over each window [low_k, high_k] (s): the least-squares slope of
+    ``height``(``time``) over the samples inside it (NaN with fewer than three)."""
     time = np.asarray(time, dtype=float)
     height = np.asarray(height, dtype=float)
-    out = np.full(np.size(at), np.nan)
-    for i, t in enumerate(np.atleast_1d(at)):
-        use = (np.abs(time - t) <= 0.5 * window) & np.isfinite(height)
+    low, high = np.broadcast_arrays(np.atleast_1d(np.asarray(low, dtype=float)),
+                                    np.atleast_1d(np.asarray(high, dtype=float)))
+    out = np.full(low.size, np.nan)
+    for i, (a, b) in enumerate(zip(low, high)):
+        use = (time >= a) & (time <= b) & np.isfinite(height)
         if use.sum() >= 3:
             x = time[use] - time[use].mean()
             sxx = float(np.sum(x * x))
@@ -107,14 +110,40 @@ def sliding_descent_velocity(time, height, at, window: float) -> np.ndarray:
     return out
 
 
+def sliding_descent_velocity(time, height, at, window: float) -> np.ndarray:
+    """Descent velocity -dh/dt (m/s) at the times ``at``: the least-squares slope of ``height``(``time``)
+    over [t - window/2, t + window/2] (NaN with fewer than three points in it)."""
+    at = np.atleast_1d(np.asarray(at, dtype=float))
+    return descent_velocity_between(time, height, at - 0.5 * window, at + 0.5 * window)
+
+
+def log_windows(t_start: float, t_end: float, ratio: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Contiguous windows of equal width in ln t from ``t_start`` to at most ``t_end`` (s), each ``ratio``
+    times longer in t than the one before (its end over its start): (centres (geometric), starts, ends).
+    A logarithmic descent z = a - B ln t moves the same distance in each, so each window measures its
+    velocity B / t to the same relative precision."""
+    if not ratio > 1.0 or not 0.0 < t_start < t_end:
+        raise InputError(f"log_windows: need ratio > 1 and 0 < t_start < t_end (got {ratio}, {t_start}, {t_end})")
+    count = int(math.floor(math.log(t_end / t_start) / math.log(ratio) + 1e-9))
+    starts = t_start * ratio ** np.arange(count)
+    ends = starts * ratio
+    return np.sqrt(starts * ends), starts, ends
+
+
 def descent_law_points(ts: xr.Dataset, analysis: xr.Dataset, *, window: float = 2.0, level: float = 0.5,
-                       t_start: float = FIT_START) -> xr.Dataset:
-    """Per window of ``phi_class`` of a mixture's ``timeseries.nc`` (``ts``) from ``t_start`` on: the lower edge
-    of the fine layer (:func:`fine_layer_lower_edge`), the descent velocity of the fines' centroid and of the
-    edge (:func:`sliding_descent_velocity` over ``window`` s) and the inertial number I_dry at the edge, read
-    from the run's analysis (``analysis``, :func:`bedload.rheology.analysis.analyze_run`): the run's
-    time-averaged I_dry(z), the only I profile a run keeps today, so I at the edge changes with the edge's
-    height only. The fines are the smallest class; w_star = w / sqrt(g d_s). z is above the domain bottom."""
+                       t_start: float = FIT_START, log_ratio: float | None = None) -> xr.Dataset:
+    """The segregation law's points of a mixture's ``timeseries.nc`` (``ts``) from ``t_start`` (s) on: the
+    lower edge of the fine layer (:func:`fine_layer_lower_edge`), the descent velocity of the fines' centroid
+    and of the edge, and the inertial number I_dry at the edge, read from the run's analysis (``analysis``,
+    :func:`bedload.rheology.analysis.analyze_run`): the run's time-averaged I_dry(z), the only I profile a
+    run keeps, so I at the edge changes with the edge's height only. The fines are the smallest class;
+    w_star = w / sqrt(g d_s); z above the domain bottom.
+
+    By default one point per window of ``phi_class``, the velocities the slopes over ``window`` s around it
+    (:func:`sliding_descent_velocity`: overlapping, so neighbouring points are correlated). With
+    ``log_ratio`` (> 1), one point per window of :func:`log_windows` (contiguous, each ``log_ratio`` times
+    longer than the one before: independent points, each as precise as the next for a logarithmic descent),
+    its edge the mean of the edges inside it, its time the window's geometric centre."""
     from bedload.constants import GRAVITY
 
     if "phi_class" not in ts or "centroid" not in ts:
@@ -122,16 +151,22 @@ def descent_law_points(ts: xr.Dataset, analysis: xr.Dataset, *, window: float = 
     diameters = ts["class_diameter"].values
     fine = int(np.argmin(diameters))
     d_s = float(diameters[fine])
-    times = ts["profile_time"].values.astype(float)
+    profile_times = ts["profile_time"].values.astype(float)
     z = ts["z"].values.astype(float)
-    keep = times >= t_start
-    times = times[keep]
-    phi_fine = ts["phi_class"].values[keep, fine, :]
-    edge = np.array([fine_layer_lower_edge(z, row, level) for row in phi_fine])
+    edges_all = np.array([fine_layer_lower_edge(z, row, level) for row in ts["phi_class"].values[:, fine, :]])
     t_all = ts["time"].values.astype(float)
     z_c = ts["centroid"].values[:, fine].astype(float)
-    w_centroid = sliding_descent_velocity(t_all, z_c, times, window)
-    w_edge = sliding_descent_velocity(times, edge, times, window)
+    if log_ratio is None:
+        keep = profile_times >= t_start
+        times, edge = profile_times[keep], edges_all[keep]
+        low, high = times - 0.5 * window, times + 0.5 * window
+        w_edge = sliding_descent_velocity(times, edge, times, window)
+    else:
+        times, low, high = log_windows(t_start, float(t_all[-1]), log_ratio)
+        inside = [(profile_times >= a) & (profile_times <= b) for a, b in zip(low, high)]
+        edge = np.array([np.nanmean(edges_all[m]) if np.isfinite(edges_all[m]).any() else np.nan for m in inside])
+        w_edge = descent_velocity_between(profile_times, edges_all, low, high)
+    w_centroid = descent_velocity_between(t_all, z_c, low, high)
     za = analysis["z"].values.astype(float)
     i_dry = analysis["I_dry"].values.astype(float)
     ok = np.isfinite(i_dry)
@@ -145,12 +180,16 @@ def descent_law_points(ts: xr.Dataset, analysis: xr.Dataset, *, window: float = 
         {"lower_edge": var(edge, "m", f"lower edge of the fine layer (phi_fine = {level:g} of its peak), above "
                                       "the domain bottom"),
          "centroid": var(np.interp(times, t_all, z_c), "m", "centroid of the fines above the domain bottom"),
-         "w_centroid": var(w_centroid, "m/s", f"descent velocity of the fines' centroid (slope over {window:g} s)"),
-         "w_edge": var(w_edge, "m/s", f"descent velocity of the fine layer's lower edge (slope over {window:g} s)"),
+         "w_centroid": var(w_centroid, "m/s", "descent velocity of the fines' centroid over the window"),
+         "w_edge": var(w_edge, "m/s", "descent velocity of the fine layer's lower edge over the window"),
          "inertial_edge": var(inertial, "1", "I_dry of the run's time-averaged profile at the lower edge"),
-         "w_star": var(w_centroid / scale, "1", "w_centroid / sqrt(g d_s)")},
-        coords={"profile_time": ("profile_time", times, {"units": "s", "long_name": "end of the phi_class window"})},
-        attrs={"fine_diameter": d_s, "window": window, "level": level, "fit_start": t_start})
+         "w_star": var(w_centroid / scale, "1", "w_centroid / sqrt(g d_s)"),
+         "window_start": var(low, "s", "start of the point's window"),
+         "window_end": var(high, "s", "end of the point's window")},
+        coords={"profile_time": ("profile_time", times, {"units": "s", "long_name": "time of the point"})},
+        attrs={"fine_diameter": d_s, "window": window if log_ratio is None else float("nan"),
+               "log_ratio": float("nan") if log_ratio is None else float(log_ratio), "level": level,
+               "fit_start": t_start})
 
 
 def fit_descent_law(inertial, w_star) -> dict:
