@@ -193,6 +193,14 @@ def test_segregation_model_and_law_points_from_a_run(mixed_run):
     points = descent_law_points(xr.load_dataset(out / "timeseries.nc"), analysis, window=0.2, t_start=0.0)
     assert points.sizes["profile_time"] >= 2
     assert np.isfinite(points["lower_edge"]).all() and np.isfinite(points["w_centroid"]).any()
+    from bedload.rheology.segregation_runs import law_points_of_run
+
+    run_points = law_points_of_run(out, log_ratio=2.0, t_start=0.05)
+    assert np.allclose(run_points["window_start"].values, [0.05, 0.1, 0.2])
+    assert run_points.attrs["size_ratio"] == pytest.approx(1.5) and run_points.attrs["fine_layers"] == 1.5
+    start = float(xr.load_dataset(out / "timeseries.nc").attrs["averaging_start"])
+    assert list(run_points["in_averaging"].values) == [a >= start for a in (0.05, 0.1, 0.2)]
+    assert np.isfinite(run_points["shields"]).all() and run_points.attrs["shields"] > 0
     # the run as a measured history for the calibration (issue 33, item 4)
     from bedload.laws.segregation import LITERATURE_LAW
     from bedload.rheology.segregation_runs import history_from_run

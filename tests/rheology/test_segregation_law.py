@@ -102,3 +102,31 @@ def test_log_windows_measure_a_logarithmic_descent_evenly():
         assert edge[k] == pytest.approx(np.mean(0.05 - W0 * ts["profile_time"].values[inside]), abs=2e-6)
     with pytest.raises(InputError, match="ratio > 1"):
         log_windows(1.0, 10.0, 1.0)
+
+
+def test_fit_over_runs_recovers_the_law_and_its_run_to_run_scatter():
+    """Runs of w* = A_k I^n, each run's prefactor drawn about A with a 10 % log-normal spread: the pooled fit
+    finds A and n, and the bootstrap over runs gives an interval of A that holds the truth about 95 % of the
+    time (checked over repeated sets of runs)."""
+    from bedload.rheology.segregation import fit_law_over_runs
+
+    rng = np.random.default_rng(11)
+    a_true, n_true = 0.2, 0.8
+    exact = [(np.geomspace(0.01, 0.5, 6) * s, a_true * (np.geomspace(0.01, 0.5, 6) * s) ** n_true) for s in (1, 1.3, 1.7)]
+    fit = fit_law_over_runs(exact, resamples=50)
+    assert fit["A"] == pytest.approx(a_true, rel=1e-12) and fit["n"] == pytest.approx(n_true, rel=1e-12)
+    assert fit["rms_ln_residual"] < 1e-12 and fit["runs"] == 3 and fit["points"] == 18
+    fixed = fit_law_over_runs(exact, exponent=0.5, resamples=50)
+    assert fixed["n"] == 0.5 and fixed["exponent_fixed"] and math.isnan(fixed["n_interval"][0])
+    covered = 0
+    trials = 60
+    for _ in range(trials):
+        runs = []
+        for _k in range(10):
+            i = np.geomspace(0.01, 0.5, 5) * rng.uniform(0.5, 2)
+            runs.append((i, a_true * np.exp(rng.normal(0, 0.1)) * i**n_true * np.exp(rng.normal(0, 0.02, i.size))))
+        f = fit_law_over_runs(runs, resamples=300, seed=int(rng.integers(1 << 30)))
+        covered += f["A_interval"][0] <= a_true <= f["A_interval"][1]
+    assert covered >= 0.8 * trials
+    with pytest.raises(InputError, match="too few usable points"):
+        fit_law_over_runs([([0.1], [-1.0])])

@@ -20,7 +20,7 @@ from bedload.errors import InputError
 
 __all__ = ["FIT_START", "load_timeseries", "log_descent", "segregation_summary", "fine_layer_lower_edge",
            "descent_velocity_between", "sliding_descent_velocity", "log_windows", "descent_law_points",
-           "fit_descent_law"]
+           "fit_descent_law", "fit_law_over_runs"]
 
 FIT_START = 1.0
 """Start of the window (s) of the logarithmic fit: the first second is the start-up transient, in which the
@@ -192,24 +192,73 @@ def descent_law_points(ts: xr.Dataset, analysis: xr.Dataset, *, window: float = 
                "fit_start": t_start})
 
 
-def fit_descent_law(inertial, w_star) -> dict:
-    """w / sqrt(g d_s) = A I^n by least squares in log-log over the points with I > 0 and w > 0: A, n and
-    their standard errors (the least-squares ones, a lower bound for correlated points) and the points used."""
+def _usable(inertial, w_star):
     i = np.asarray(inertial, dtype=float)
     w = np.asarray(w_star, dtype=float)
     use = np.isfinite(i) & np.isfinite(w) & (i > 0) & (w > 0)
-    if use.sum() < 3:
-        raise InputError(f"fit_descent_law: {int(use.sum())} usable points (need >= 3 with I > 0 and w > 0)")
-    x, y = np.log(i[use]), np.log(w[use])
+    return np.log(i[use]), np.log(w[use])
+
+
+def _log_log_fit(x, y, exponent: float | None = None) -> tuple[float, float]:
+    """(ln A, n) of y = ln A + n x by least squares (n fixed at ``exponent`` when given)."""
+    if exponent is not None:
+        return float(np.mean(y - exponent * x)), float(exponent)
+    xm = x.mean()
+    n = float(np.sum((x - xm) * (y - y.mean())) / np.sum((x - xm) ** 2))
+    return float(y.mean() - n * xm), n
+
+
+def fit_descent_law(inertial, w_star) -> dict:
+    """w / sqrt(g d_s) = A I^n by least squares in log-log over the points with I > 0 and w > 0: A, n and
+    their standard errors (the least-squares ones, a lower bound for correlated points) and the points used."""
+    x, y = _usable(inertial, w_star)
+    if x.size < 3:
+        raise InputError(f"fit_descent_law: {x.size} usable points (need >= 3 with I > 0 and w > 0)")
     xm = x.mean()
     sxx = float(np.sum((x - xm) ** 2))
     if sxx == 0:
         raise InputError("fit_descent_law: the points have one inertial number; no exponent can be fitted")
-    n = float(np.sum((x - xm) * (y - y.mean())) / sxx)
-    ln_a = float(y.mean() - n * xm)
+    ln_a, n = _log_log_fit(x, y)
     resid = y - ln_a - n * x
-    s2 = float(np.sum(resid**2) / max(use.sum() - 2, 1))
+    s2 = float(np.sum(resid**2) / max(x.size - 2, 1))
     n_err = math.sqrt(s2 / sxx)
-    ln_a_err = math.sqrt(s2 * (1.0 / use.sum() + xm**2 / sxx))
+    ln_a_err = math.sqrt(s2 * (1.0 / x.size + xm**2 / sxx))
     return {"A": math.exp(ln_a), "n": n, "A_stderr": math.exp(ln_a) * ln_a_err, "n_stderr": n_err,
-            "points": int(use.sum())}
+            "points": int(x.size)}
+
+
+def fit_law_over_runs(runs, *, exponent: float | None = None, resamples: int = 2000, seed: int = 0) -> dict:
+    """w / sqrt(g d_s) = A I^n on the pooled points of several runs, ``runs`` a sequence of (I, w_star) arrays,
+    one pair per run (the points with I > 0 and w > 0 count), with 95 % intervals from a bootstrap over the
+    runs: each of ``resamples`` resamples (``numpy.random.default_rng(seed)``) draws as many runs as there are,
+    with replacement, and refits. A run's points share its one measured I(z) and its one bed, so the run,
+    not the point, is the independent unit. ``exponent`` fixes n (then only A is fitted: a comparison of the
+    prefactor between groups of runs at a common n). Returns A, n, their intervals ([nan, nan] for a fixed n),
+    the rms of the residuals in ln w (the scatter about the law), the points and runs used."""
+    from bedload.rheology.fitting import _interval
+
+    pairs = [_usable(i, w) for i, w in runs]
+    pairs = [(x, y) for x, y in pairs if x.size]
+    if not pairs or sum(x.size for x, _ in pairs) < (2 if exponent is not None else 3):
+        raise InputError("fit_law_over_runs: too few usable points (need I > 0 and w > 0)")
+    x = np.concatenate([p[0] for p in pairs])
+    y = np.concatenate([p[1] for p in pairs])
+    if exponent is None and np.ptp(x) == 0:
+        raise InputError("fit_law_over_runs: the points have one inertial number; no exponent can be fitted")
+    ln_a, n = _log_log_fit(x, y, exponent)
+    rng = np.random.default_rng(seed)
+    samples_a, samples_n = [], []
+    for _ in range(resamples):
+        drawn = rng.integers(0, len(pairs), len(pairs))
+        xs = np.concatenate([pairs[k][0] for k in drawn])
+        ys = np.concatenate([pairs[k][1] for k in drawn])
+        if exponent is None and np.ptp(xs) == 0:
+            continue
+        la, nn = _log_log_fit(xs, ys, exponent)
+        samples_a.append(math.exp(la))
+        samples_n.append(nn)
+    resid = y - ln_a - n * x
+    return {"A": math.exp(ln_a), "n": n, "A_interval": _interval(samples_a),
+            "n_interval": _interval(samples_n) if exponent is None else [float("nan"), float("nan")],
+            "exponent_fixed": exponent is not None, "rms_ln_residual": float(np.sqrt(np.mean(resid**2))),
+            "points": int(x.size), "runs": len(pairs), "resamples": len(samples_a)}

@@ -17,7 +17,7 @@ import xarray as xr
 from bedload.errors import InputError
 from bedload.rheology.segregation import load_timeseries
 
-__all__ = ["profile_from_analysis", "history_from_run", "compare_with_run"]
+__all__ = ["profile_from_analysis", "history_from_run", "compare_with_run", "law_points_of_run"]
 
 
 def profile_from_analysis(analysis, case=None, top_level: float = 0.5):
@@ -96,3 +96,47 @@ def compare_with_run(run_dir, law=None, *, ee: bool = True, ee_options: dict | N
     rms_p = {label: float(np.sqrt(np.nanmean((p["phi_s"] - history.phi_s) ** 2))) for label, p in predictions.items()}
     return {"history": history, "law": law, "predictions": predictions, "rms_centroid_d_s": rms_c,
             "rms_phi_s": rms_p, "ee_profile": ee_profile, "fine_diameter": d_s}
+
+
+def law_points_of_run(run_dir, *, log_ratio: float = 1.25, level: float = 0.5, t_start: float | None = None,
+                      name: str | None = None) -> xr.Dataset:
+    """The segregation law's points of a mixture's run directory (issue 33, item 2):
+    :func:`bedload.rheology.segregation.descent_law_points` on its ``timeseries.nc`` and its analysed
+    profiles, on windows each ``log_ratio`` times longer than the one before, from ``t_start`` (s; default
+    the start of the fit, 1 s), plus each window's mean Shields number and whether it lies in the run's
+    averaging phase (``in_averaging``: the flow the time-averaged I(z) describes; before it, the run's
+    Shields control still moves its water depth). Attributes: the run's name, its size ratio d_l / d_s,
+    its fines' layers (in d_s), fine and large diameters (m), its averaging start (s) and its mean Shields
+    number over the averaging phase."""
+    from bedload.case import load_case
+    from bedload.rheology.analysis import analyze_run
+    from bedload.rheology.segregation import FIT_START, descent_law_points
+
+    analysis = analyze_run(run_dir)
+    case = load_case(tomllib.loads(analysis.attrs["case"]))
+    ts = load_timeseries(run_dir)
+    points = descent_law_points(ts, analysis, level=level, t_start=FIT_START if t_start is None else t_start,
+                                log_ratio=log_ratio)
+    classes = case.particles.classes
+    if not classes or len(classes) < 2:
+        raise InputError(f"run {str(run_dir)!r} is not a mixture (one size class)")
+    fine = min(classes, key=lambda c: c.diameter)
+    large = max(classes, key=lambda c: c.diameter)
+    averaging_start = float(ts.attrs.get("averaging_start", float("nan")))
+    t = ts["time"].values.astype(float)
+    shields = ts["shields"].values.astype(float) if "shields" in ts else np.full(t.size, np.nan)
+    low, high = points["window_start"].values, points["window_end"].values
+    points["shields"] = ("profile_time", np.array([np.nanmean(shields[(t >= a) & (t <= b)])
+                                                   if ((t >= a) & (t <= b)).any() else np.nan
+                                                   for a, b in zip(low, high)]),
+                         {"units": "1", "long_name": "mean Shields number over the window"})
+    points["in_averaging"] = ("profile_time", low >= averaging_start,
+                              {"long_name": "the window lies in the run's averaging phase"})
+    in_avg = t >= averaging_start
+    points.attrs.update({
+        "name": name or Path(run_dir).name, "size_ratio": float(large.diameter / fine.diameter),
+        "fine_layers": float(fine.layers) if fine.layers is not None else float("nan"),
+        "fine_diameter": float(fine.diameter), "large_diameter": float(large.diameter),
+        "averaging_start": averaging_start,
+        "shields": float(np.nanmean(shields[in_avg])) if in_avg.any() else float("nan")})
+    return points
