@@ -19,12 +19,15 @@ and ``OUT/yade_series.npz`` (t, centroid per class, phi per class at each measur
 YADE's clock starts at 0 with the deposition and its fluid starts at the end of it (t_0, in the summary);
 its series are on t - t_0, the time the flow has acted, as ours. ``--compare RUN`` sets a bedload run beside
 it: its theta and Qs* over the same window, its centroid descent relative to its first value, and B from
-both codes with the same fit window; ``--figure PNG`` draws the two side by side.
+both codes with the same fit window (``--compare RUN...``: replicas, whose spread is the error of B; the
+difference in units of the combined error); ``--figure PNG`` draws the two side by side, each class's phi at
+``--times`` (1, 5, 20, 60 s).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import re
 import sys
 from pathlib import Path
@@ -159,11 +162,40 @@ def compare(run_dir: Path, window: tuple[float, float], fit_start: float) -> dic
             "log_rate_m": rate, "log_rate_stderr_m": err, "end_s": float(t[-1])}
 
 
-def plot_comparison(yade_t, yade_z, yade_phi, yade_zd, run_dir: Path, path: Path, ref: float = 1.0,
-                    times=(1.0, 3.0, 6.0, 10.0)):
-    """Two panels: the small class's partial phi against the height above each code's bed surface (phi = 0.3
-    of the total) at a few times, and the height of the small class's centroid above the large class's (free
-    of each code's origin of z and of the bed's dilation) against log t, the fit start ``ref`` marked."""
+def compare_rates(ours: list[dict], yade_rate: float, yade_stderr: float) -> dict:
+    """B of our runs against YADE's: our mean and, with replicas, their standard deviation s (the run-to-run
+    error of one run's B, which the fit's own stderr, blind to the correlation of successive centroids,
+    underestimates), the error of our mean s / sqrt(N), and YADE's one run given the same s (the same cell,
+    grains and flow: its run-to-run error is ours); the difference in units of the combined error
+    sqrt(s^2 / N + s^2). With one run of ours, the fits' stderrs stand in for s (a lower bound)."""
+    rates = np.array([o["log_rate_m"] for o in ours])
+    shields = np.array([o["shields"] for o in ours])
+    qs = np.array([o["qs_star"] for o in ours])
+    n = rates.size
+    if n > 1:
+        s = float(rates.std(ddof=1))
+        combined = math.sqrt(s * s / n + s * s)
+        basis = f"the spread of our {n} replicas (sd of one run's B), applied to both codes"
+    else:
+        s = float(ours[0]["log_rate_stderr_m"])
+        combined = math.hypot(s, yade_stderr)
+        basis = "the least-squares stderrs of the two fits (lower bounds: successive centroids are correlated)"
+    mean = float(rates.mean())
+    return {"runs": n, "log_rate_m": mean, "log_rate_sd_m": s if n > 1 else float("nan"),
+            "log_rate_error_of_mean_m": s / math.sqrt(n), "yade_log_rate_m": yade_rate,
+            "yade_log_rate_stderr_m": yade_stderr, "difference_m": yade_rate - mean, "combined_error_m": combined,
+            "difference_in_combined_errors": (yade_rate - mean) / combined if combined > 0 else float("nan"),
+            "yade_over_ours": yade_rate / mean if mean else float("nan"), "error_basis": basis,
+            "shields_mean": float(shields.mean()), "shields_sd": float(shields.std(ddof=1)) if n > 1 else float("nan"),
+            "qs_star_mean": float(qs.mean()), "qs_star_sd": float(qs.std(ddof=1)) if n > 1 else float("nan")}
+
+
+def plot_comparison(yade_t, yade_z, yade_phi, yade_zd, run_dirs, path: Path, ref: float = 1.0,
+                    times=(1.0, 5.0, 20.0, 60.0)):
+    """Three panels: each class's partial phi against the height above each code's bed surface (phi = 0.3
+    of the total) at ``times`` (s; our first run's), and the height of the small class's centroid above the
+    large class's (free of each code's origin of z and of the bed's dilation) against log t for each of our
+    runs and YADE's, the fit start ``ref`` marked."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -172,9 +204,10 @@ def plot_comparison(yade_t, yade_z, yade_phi, yade_zd, run_dir: Path, path: Path
 
     from bedload.coarse import bed_surface
 
-    ts = xr.load_dataset(run_dir / "timeseries.nc", engine="h5netcdf")
+    run_dirs = [Path(r) for r in run_dirs]
+    ts = xr.load_dataset(run_dirs[0] / "timeseries.nc", engine="h5netcdf")
     small = int(np.argmin(ts["class_diameter"].values))
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6), constrained_layout=True)
     ours_t, ours_z = ts["profile_time"].values, ts["z"].values / D_LARGE
     yade_zc = yade_zd + 0.5 * (yade_zd[1] - yade_zd[0])
     for k, when in enumerate(times):
@@ -182,23 +215,30 @@ def plot_comparison(yade_t, yade_z, yade_phi, yade_zd, run_dir: Path, path: Path
         i = int(np.argmin(np.abs(ours_t - when)))
         phi = ts["phi_class"].values[i]
         top = bed_surface(ours_z, phi.sum(axis=0))
-        axes[0].plot(phi[small], ours_z - top, color=colour, label=f"bedload, t = {ours_t[i]:.2g} s")
         j = int(np.argmin(np.abs(yade_t - when)))
         n = min(yade_zc.size, yade_phi.shape[-1])
-        top = bed_surface(yade_zc[:n], yade_phi[j, 0, :n] + yade_phi[j, 1, :n])
-        axes[0].plot(yade_phi[j, 1, :n], yade_zc[:n] - top, color=colour, ls="--", label=f"YADE, t = {yade_t[j]:.2g} s")
+        top_yade = bed_surface(yade_zc[:n], yade_phi[j, 0, :n] + yade_phi[j, 1, :n])
+        for ax, ours_class, yade_class in ((axes[0], small, 1), (axes[1], 1 - small, 0)):
+            ax.plot(phi[ours_class], ours_z - top, color=colour, label=f"bedload, t = {ours_t[i]:.2g} s")
+            ax.plot(yade_phi[j, yade_class, :n], yade_zc[:n] - top_yade, color=colour, ls="--",
+                    label=f"YADE, t = {yade_t[j]:.2g} s")
     axes[0].set(xlabel="phi of the 4 mm class", ylabel="height above the bed surface (d = 6 mm)",
                 title="small grains sinking into the bed")
+    axes[1].set(xlabel="phi of the 6 mm class", ylabel="height above the bed surface (d = 6 mm)",
+                title="large grains")
     axes[0].legend(fontsize=7)
-    t = ts["time"].values
-    gap = (ts["centroid"].values[:, small] - ts["centroid"].values[:, 1 - small]) / D_LARGE
-    axes[1].semilogx(t, gap, "C0-", label="bedload")
+    for r, run in enumerate(run_dirs):
+        series = xr.load_dataset(run / "timeseries.nc", engine="h5netcdf")
+        t = series["time"].values
+        gap = (series["centroid"].values[:, small] - series["centroid"].values[:, 1 - small]) / D_LARGE
+        axes[2].semilogx(t, gap, "-", color="C0", alpha=1.0 if r == 0 else 0.5, lw=1.0,
+                         label="bedload" + (f" ({len(run_dirs)} replicas)" if len(run_dirs) > 1 else "") if r == 0 else None)
     shown = yade_t > 0.05
-    axes[1].semilogx(yade_t[shown], (yade_z[shown, 1] - yade_z[shown, 0]) / D_LARGE, "C3--", label="YADE")
-    axes[1].axvline(ref, color="0.5", lw=0.8)
-    axes[1].set(xlabel="t since the flow started (s)", ylabel="z_c(4 mm) - z_c(6 mm) (d)",
+    axes[2].semilogx(yade_t[shown], (yade_z[shown, 1] - yade_z[shown, 0]) / D_LARGE, "C3--", label="YADE")
+    axes[2].axvline(ref, color="0.5", lw=0.8)
+    axes[2].set(xlabel="t since the flow started (s)", ylabel="z_c(4 mm) - z_c(6 mm) (d)",
                 title="centroid of the small grains above that of the large ones")
-    axes[1].legend(fontsize=8)
+    axes[2].legend(fontsize=8)
     for ax in axes:
         ax.grid(alpha=0.3, which="both")
     fig.savefig(path, dpi=120)
@@ -213,7 +253,10 @@ def main(argv=None) -> int:
     parser.add_argument("--period", type=float, default=0.1, help="measurement period (s)")
     parser.add_argument("--average-from", type=float, default=1.0, help="start of the theta, Qs* means (s of flow)")
     parser.add_argument("--fit-start", type=float, default=1.0, help="start of the logarithmic fit (s of flow)")
-    parser.add_argument("--compare", type=Path, help="a bedload run directory of segregation_bidisperse")
+    parser.add_argument("--compare", type=Path, nargs="+", help="bedload run directories of segregation_bidisperse "
+                        "(replicas: their spread is the run-to-run error of B, applied to YADE's one run too)")
+    parser.add_argument("--times", type=float, nargs="+", default=[1.0, 5.0, 20.0, 60.0],
+                        help="with --figure: the times of the profiles (s of flow)")
     parser.add_argument("--figure", type=Path, help="with --compare: write the side-by-side figure here (.png)")
     parser.add_argument("--parse-only", action="store_true", help="only post-process an earlier run")
     parser.add_argument("--start", choices=("example", "settled"), default="settled",
@@ -261,9 +304,12 @@ def main(argv=None) -> int:
     if wall is not None:
         summary.update(wall_s=wall, cpu_s=cpu, cpu_per_simulated_s=cpu / args.end)
     if args.compare:
-        summary["ours"] = compare(args.compare, (args.average_from, float(flow[-1])), args.fit_start)
+        ours = [compare(run, (args.average_from, float(flow[-1])), args.fit_start) for run in args.compare]
+        summary["ours"] = ours[0] if len(ours) == 1 else ours
+        summary["comparison"] = compare_rates(ours, rate, err)
     if args.compare and args.figure:
-        plot_comparison(flow, z, profiles[:, :2], profiles[0, 4], args.compare, args.figure, args.fit_start)
+        plot_comparison(flow, z, profiles[:, :2], profiles[0, 4], args.compare, args.figure, args.fit_start,
+                        tuple(args.times))
     np.savez(out / "yade_series.npz", t=flow, centroid=z, phi=profiles[:, :2], z_d=profiles[0, 4],
              shields_d_large=theta_large, qs_star=qs_star)
     write_summary(summary, out)

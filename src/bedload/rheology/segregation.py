@@ -227,14 +227,16 @@ def fit_descent_law(inertial, w_star) -> dict:
             "points": int(x.size)}
 
 
-def fit_law_over_runs(runs, *, exponent: float | None = None, resamples: int = 2000, seed: int = 0) -> dict:
+def fit_law_over_runs(runs, *, exponent: float | None = None, resamples: int = 2000, seed: int = 0,
+                      keep_samples: bool = False) -> dict:
     """w / sqrt(g d_s) = A I^n on the pooled points of several runs, ``runs`` a sequence of (I, w_star) arrays,
     one pair per run (the points with I > 0 and w > 0 count), with 95 % intervals from a bootstrap over the
     runs: each of ``resamples`` resamples (``numpy.random.default_rng(seed)``) draws as many runs as there are,
     with replacement, and refits. A run's points share its one measured I(z) and its one bed, so the run,
     not the point, is the independent unit. ``exponent`` fixes n (then only A is fitted: a comparison of the
     prefactor between groups of runs at a common n). Returns A, n, their intervals ([nan, nan] for a fixed n),
-    the rms of the residuals in ln w (the scatter about the law), the points and runs used."""
+    the rms of the residuals in ln w (the scatter about the law), the points and runs used, and with
+    ``keep_samples`` the bootstrap's values of A (``A_samples``, to compare groups)."""
     from bedload.rheology.fitting import _interval
 
     pairs = [_usable(i, w) for i, w in runs]
@@ -258,7 +260,8 @@ def fit_law_over_runs(runs, *, exponent: float | None = None, resamples: int = 2
         samples_a.append(math.exp(la))
         samples_n.append(nn)
     resid = y - ln_a - n * x
-    return {"A": math.exp(ln_a), "n": n, "A_interval": _interval(samples_a),
+    extra = {"A_samples": samples_a} if keep_samples else {}
+    return {**extra, "A": math.exp(ln_a), "n": n, "A_interval": _interval(samples_a),
             "n_interval": _interval(samples_n) if exponent is None else [float("nan"), float("nan")],
             "exponent_fixed": exponent is not None, "rms_ln_residual": float(np.sqrt(np.mean(resid**2))),
             "points": int(x.size), "runs": len(pairs), "resamples": len(samples_a)}
