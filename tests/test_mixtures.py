@@ -201,6 +201,7 @@ def test_segregation_model_and_law_points_from_a_run(mixed_run):
     start = float(xr.load_dataset(out / "timeseries.nc").attrs["averaging_start"])
     assert list(run_points["in_averaging"].values) == [a >= start for a in (0.05, 0.1, 0.2)]
     assert np.isfinite(run_points["shields"]).all() and run_points.attrs["shields"] > 0
+    assert run_points.attrs["settled_from"] == 0.0 and run_points["in_settled_flow"].values.all()   # no control
     # the run as a measured history for the calibration (issue 33, item 4)
     from bedload.laws.segregation import LITERATURE_LAW
     from bedload.rheology.segregation_runs import history_from_run

@@ -130,3 +130,18 @@ def test_fit_over_runs_recovers_the_law_and_its_run_to_run_scatter():
     assert covered >= 0.8 * trials
     with pytest.raises(InputError, match="too few usable points"):
         fit_law_over_runs([([0.1], [-1.0])])
+
+
+def test_last_depth_change_of_the_shields_control():
+    """The control's record: the depth at each control step; the last step still at another depth than the
+    final one is when the depth last changed (the change follows it)."""
+    from bedload.rheology.segregation_runs import last_depth_change
+
+    def series(times, depths):
+        return xr.Dataset({"control_time": ("control_step", np.asarray(times, float)),
+                           "control_water_depth_d": ("control_step", np.asarray(depths, float))})
+
+    assert last_depth_change(series([3, 4, 7, 9, 10], [4.0, 4.0, 4.0, 4.215, 4.215])) == 7.0
+    assert last_depth_change(series([3, 5, 8, 9], [4.0, 4.3, 4.1, 4.1])) == 5.0
+    assert last_depth_change(series([3, 4], [4.0, 4.0])) == 0.0          # held from the start: no change
+    assert last_depth_change(xr.Dataset()) == 0.0                        # no control at all

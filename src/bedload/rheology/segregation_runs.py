@@ -17,7 +17,8 @@ import xarray as xr
 from bedload.errors import InputError
 from bedload.rheology.segregation import load_timeseries
 
-__all__ = ["profile_from_analysis", "history_from_run", "compare_with_run", "law_points_of_run"]
+__all__ = ["profile_from_analysis", "history_from_run", "compare_with_run", "law_points_of_run", "last_depth_change",
+           "SETTLING_AFTER_DEPTH_CHANGE"]
 
 
 def profile_from_analysis(analysis, case=None, top_level: float = 0.5):
@@ -98,6 +99,23 @@ def compare_with_run(run_dir, law=None, *, ee: bool = True, ee_options: dict | N
             "rms_phi_s": rms_p, "ee_profile": ee_profile, "fine_diameter": d_s}
 
 
+#: seconds after the Shields control's last change of the water depth before the flow counts as settled:
+#: the fluid column's response time (the controller's own windows start 1 s after a change, numerics.shields_window)
+SETTLING_AFTER_DEPTH_CHANGE = 2.0
+
+
+def last_depth_change(ts: xr.Dataset) -> float:
+    """The time (s) of the Shields control's last change of the water depth in a run's ``timeseries.nc``
+    (the last control step still at another depth than the final one: the change follows it); 0 without
+    control or without a change."""
+    if "control_time" not in ts or ts.sizes.get("control_step", 0) == 0:
+        return 0.0
+    times = ts["control_time"].values.astype(float)
+    depth = ts["control_water_depth_d"].values.astype(float)
+    changed = np.flatnonzero(np.abs(depth - depth[-1]) > 1e-12 * abs(depth[-1]))
+    return float(times[changed[-1]]) if changed.size else 0.0
+
+
 def law_points_of_run(run_dir, *, log_ratio: float = 1.25, level: float = 0.5, t_start: float | None = None,
                       name: str | None = None) -> xr.Dataset:
     """The segregation law's points of a mixture's run directory (issue 33, item 2):
@@ -132,11 +150,15 @@ def law_points_of_run(run_dir, *, log_ratio: float = 1.25, level: float = 0.5, t
                          {"units": "1", "long_name": "mean Shields number over the window"})
     points["in_averaging"] = ("profile_time", low >= averaging_start,
                               {"long_name": "the window lies in the run's averaging phase"})
+    change = last_depth_change(ts)
+    settled_from = change + SETTLING_AFTER_DEPTH_CHANGE if change > 0 else 0.0
+    points["in_settled_flow"] = ("profile_time", low >= settled_from,
+                                 {"long_name": "the window starts once the flow is at its final water depth"})
     in_avg = t >= averaging_start
     points.attrs.update({
         "name": name or Path(run_dir).name, "size_ratio": float(large.diameter / fine.diameter),
         "fine_layers": float(fine.layers) if fine.layers is not None else float("nan"),
         "fine_diameter": float(fine.diameter), "large_diameter": float(large.diameter),
-        "averaging_start": averaging_start,
+        "averaging_start": averaging_start, "settled_from": settled_from,
         "shields": float(np.nanmean(shields[in_avg])) if in_avg.any() else float("nan")})
     return points

@@ -1,0 +1,166 @@
+"""The continuum segregation model against held-out grains (issue 33, item 4): calibrate its law on part of the
+segregation_law_* runs, predict the others' fine fraction and centroid over time, driven once by each run's own
+measured I(z) and once by the Euler-Euler model's I(z) at the run's Shields number.
+
+    python benchmarks/segregation_predict.py docs/validation/segregation_law_r1p5_f1 docs/validation/segregation_law_r1p5_f2 \\
+        docs/validation/segregation_law_r2_f1 docs/validation/segregation_law_r2_f2 --holdout '*_t0.2' \\
+        --json docs/validation/segregation_predict.json --figure docs/validation/segregation_predict.png
+
+Each argument is a mixture's run directory or a directory of them (a campaign's archive). The runs whose
+names match a ``--holdout`` pattern (fnmatch) are held out; the law (S0, n, D0 with m = n) is calibrated by
+:func:`bedload.twophase.segregation.calibrate` on the others, of each size ratio apart (``--pooled``: on all
+of them at once), on their centroid histories plus ``--profile-weight`` times their phi_s profiles. Each
+held-out run is then predicted with its size ratio's law (:func:`bedload.rheology.segregation_runs.
+compare_with_run`): the RMS of the centroid over the run in d_s (the issue's bar: 0.3 d_s, driven by the run's
+own I(z)) and of phi_s, for both drives. The figure: per held-out run, phi_s(z) at 1, 5, 20 and 60 s (or the
+run's last window) from the grains and from the model with each drive, and the centroid against ln t.
+"""
+
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from report_outputs import check_report_outputs, write_report
+from segregation_law import run_directories
+
+SNAPSHOTS = (1.0, 5.0, 20.0, 60.0)
+BAR_D_S = 0.3
+
+
+def law_dict(law) -> dict:
+    return {"s0": law.s0, "n": law.n, "d0": law.d0, "m": law.m}
+
+
+def size_ratio(case) -> float:
+    diameters = case.sizes.diameters
+    return float(max(diameters) / min(diameters))
+
+
+def analyse(run_dirs, holdout, profile_weight, pooled):
+    from bedload.rheology.segregation_runs import compare_with_run, history_from_run
+    from bedload.twophase.segregation import calibrate
+
+    held = [r for r in run_dirs if any(fnmatch.fnmatch(r.name, p) for p in holdout)]
+    train = [r for r in run_dirs if r not in held]
+    if not held or not train:
+        raise SystemExit(f"segregation_predict: --holdout {holdout} leaves {len(train)} runs to calibrate on and "
+                         f"{len(held)} to predict; both must be at least one")
+    histories = {r: history_from_run(r) for r in run_dirs}
+    groups = {"all": train} if pooled else {}
+    if not pooled:
+        for r in train:
+            groups.setdefault(f"{size_ratio(histories[r].case):.3g}", []).append(r)
+    laws = {}
+    result = {"holdout": holdout, "profile_weight": profile_weight, "pooled": pooled, "calibration": {},
+              "predictions": {}}
+    for key, runs in groups.items():
+        fit = calibrate([histories[r] for r in runs], profile_weight=profile_weight)
+        laws[key] = fit["law"]
+        result["calibration"][key] = {"runs": [r.name for r in runs], "law": law_dict(fit["law"]),
+                                      "rms_centroid_d_s": dict(zip([r.name for r in runs], fit["rms_d_s"])),
+                                      "nfev": fit["nfev"], "success": fit["success"]}
+    comparisons = {}
+    for r in held:
+        key = "all" if pooled else f"{size_ratio(histories[r].case):.3g}"
+        if key not in laws:
+            raise SystemExit(f"segregation_predict: no training run of size ratio {key} for {r.name}")
+        comparison = compare_with_run(r, laws[key], ee=True)
+        comparisons[r] = comparison
+        result["predictions"][r.name] = {"law": key, "shields": comparison["history"].profile.shields,
+                                         "rms_centroid_d_s": comparison["rms_centroid_d_s"],
+                                         "rms_phi_s": comparison["rms_phi_s"],
+                                         "within_bar_EL": comparison["rms_centroid_d_s"]["EL"] <= BAR_D_S}
+    return result, comparisons
+
+
+def markdown(result) -> str:
+    out = [f"Calibrated ({'all sizes together' if result['pooled'] else 'per size ratio'}, profile weight "
+           f"{result['profile_weight']:g}), held out {', '.join(result['holdout'])}:", "",
+           "| law | calibrated on | S0 | n = m | D0 | centroid RMS on its own runs (d_s) |", "|---|---|---|---|---|---|"]
+    for key, c in result["calibration"].items():
+        law = c["law"]
+        rms = ", ".join(f"{v:.3f}" for v in c["rms_centroid_d_s"].values())
+        out.append(f"| d_l/d_s {key} | {', '.join(c['runs'])} | {law['s0']:.4g} | {law['n']:.3f} | {law['d0']:.4g} | {rms} |")
+    out += ["", "| held-out run | theta | centroid RMS, own I(z) (d_s) | centroid RMS, EE I(z) (d_s) | phi_s RMS, own | phi_s RMS, EE |",
+            "|---|---|---|---|---|---|"]
+    for name, p in result["predictions"].items():
+        out.append(f"| {name} | {p['shields']:.4f} | {p['rms_centroid_d_s']['EL']:.3f} | {p['rms_centroid_d_s']['EE']:.3f} | "
+                   f"{p['rms_phi_s']['EL']:.3f} | {p['rms_phi_s']['EE']:.3f} |")
+    return "\n".join(out)
+
+
+def figure(comparisons, path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from bedload.io.atomic import atomic_path
+
+    rows = len(comparisons)
+    fig, axes = plt.subplots(rows, 2, figsize=(11, 3.6 * rows), squeeze=False)
+    colours = ("tab:blue", "tab:orange", "tab:green", "tab:red")
+    for (run, c), (ax, bx) in zip(comparisons.items(), axes):
+        h = c["history"]
+        d_s = c["fine_diameter"]
+        base = h.profile.bottom
+        times = np.asarray(h.profile_time, float)
+        for colour, wanted in zip(colours, SNAPSHOTS):
+            k = int(np.argmin(np.abs(times - min(wanted, times[-1]))))
+            zz = (np.asarray(h.profile_z) - base) / d_s
+            ax.plot(h.phi_s[k], zz, ".", color=colour, ms=3, label=f"grains, t = {times[k]:.1f} s")
+            ax.plot(c["predictions"]["EL"]["phi_s"][k], zz, "-", color=colour, lw=1.2)
+            ax.plot(c["predictions"]["EE"]["phi_s"][k], zz, "--", color=colour, lw=1.0)
+        ax.set(xlim=(-0.02, 1.02), ylim=(0, (h.profile.top - base) / d_s + 1), xlabel="phi_s (fines' share of the solid)",
+               ylabel="z above the rough bottom (d_s)", title=f"{run.name}: solid own I(z), dashed EE I(z)")
+        ax.legend(fontsize=7, loc="lower right")
+        t = np.asarray(h.time, float)
+        keep = t >= 0.2
+        bx.plot(t[keep], (h.centroid[keep] - base) / d_s, "k-", lw=1.5, label="grains")
+        rms = c["rms_centroid_d_s"]
+        bx.plot(t[keep], (c["predictions"]["EL"]["centroid"][keep] - base) / d_s, "-", color="tab:purple",
+                label=f"model, own I(z): RMS {rms['EL']:.2f} d_s")
+        bx.plot(t[keep], (c["predictions"]["EE"]["centroid"][keep] - base) / d_s, "--", color="tab:brown",
+                label=f"model, EE I(z): RMS {rms['EE']:.2f} d_s")
+        bx.set(xscale="log", xlabel="t (s)", ylabel="fines' centroid (d_s)", title="centroid of the fines")
+        bx.legend(fontsize=8)
+    fig.tight_layout()
+    with atomic_path(Path(path), suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("runs", nargs="+", help="mixture run directories or directories of them (campaign archives)")
+    parser.add_argument("--holdout", nargs="+", default=["*_t0.2"], help="fnmatch patterns of the held-out runs' names")
+    parser.add_argument("--profile-weight", type=float, default=1.0, help="weight of the phi_s profiles in the calibration (>= 0)")
+    parser.add_argument("--pooled", action="store_true", help="one law for all size ratios")
+    parser.add_argument("--json", type=Path)
+    parser.add_argument("--md", type=Path)
+    parser.add_argument("--figure", type=Path)
+    args = parser.parse_args(argv)
+    check_report_outputs(parser, args)
+    if not (args.profile_weight >= 0 and math.isfinite(args.profile_weight)):
+        parser.error(f"--profile-weight: must be finite and >= 0 (got {args.profile_weight})")
+    if args.figure is not None:
+        from bedload.errors import InputError
+        from bedload.io.paths import check_output_file
+        try:
+            check_output_file(args.figure, "--figure", literal=True)
+        except InputError as error:
+            parser.error(str(error))
+    result, comparisons = analyse(run_directories(args.runs), args.holdout, args.profile_weight, args.pooled)
+    write_report(markdown(result), result, args)
+    if args.figure is not None:
+        figure(comparisons, args.figure)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
