@@ -9,11 +9,15 @@ measured I(z) and once by the Euler-Euler model's I(z) at the run's Shields numb
 Each argument is a mixture's run directory or a directory of them (a campaign's archive). The runs whose
 names match a ``--holdout`` pattern (fnmatch) are held out; the law (S0, n, D0 with m = n) is calibrated by
 :func:`bedload.twophase.segregation.calibrate` on the others, of each size ratio apart (``--pooled``: on all
-of them at once), on their centroid histories plus ``--profile-weight`` times their phi_s profiles. Each
+of them at once), on their centroid histories plus ``--profile-weight`` times their phi_s profiles, each
+from the start of its settled flow (:func:`~bedload.rheology.segregation_runs.settled_flow_start`: 2 s after
+the Shields control's last change of the water depth), the model starting there from the measured phi_s, on
+cells d_s/10 thick. Each
 held-out run is then predicted with its size ratio's law (:func:`bedload.rheology.segregation_runs.
 compare_with_run`): the RMS of the centroid over the run in d_s (the issue's bar: 0.3 d_s, driven by the run's
-own I(z)) and of phi_s, for both drives. The figure: per held-out run, phi_s(z) at 1, 5, 20 and 60 s (or the
-run's last window) from the grains and from the model with each drive, and the centroid against ln t.
+own I(z)), its mean offset and the RMS about it, and the RMS of phi_s, for both drives. The figure: per
+held-out run, phi_s(z) at four times spaced evenly in ln t from the start to the end, from the grains and from
+the model with each drive, and the centroid against ln t.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import argparse
 import fnmatch
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +34,9 @@ import numpy as np
 from report_outputs import check_report_outputs, write_report
 from segregation_law import run_directories
 
-SNAPSHOTS = (1.0, 5.0, 20.0, 60.0)
+#: the model's cells per fine diameter (the runs' slices are d/30; d_s/10 resolves the fine layer's front and
+#: lets the model step 2-3 times longer)
+CELLS_PER_D_S = 10
 BAR_D_S = 0.3
 
 
@@ -42,8 +49,8 @@ def size_ratio(case) -> float:
     return float(max(diameters) / min(diameters))
 
 
-def analyse(run_dirs, holdout, profile_weight, pooled):
-    from bedload.rheology.segregation_runs import compare_with_run, history_from_run
+def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D_S):
+    from bedload.rheology.segregation_runs import compare_with_run, history_from_run, settled_flow_start
     from bedload.twophase.segregation import calibrate
 
     held = [r for r in run_dirs if any(fnmatch.fnmatch(r.name, p) for p in holdout)]
@@ -51,7 +58,12 @@ def analyse(run_dirs, holdout, profile_weight, pooled):
     if not held or not train:
         raise SystemExit(f"segregation_predict: --holdout {holdout} leaves {len(train)} runs to calibrate on and "
                          f"{len(held)} to predict; both must be at least one")
-    histories = {r: history_from_run(r) for r in run_dirs}
+    starts = {r: settled_flow_start(r) for r in run_dirs}
+    histories, cells = {}, {}
+    for r in run_dirs:
+        h = history_from_run(r, start=starts[r])
+        cells[r] = float(min(h.case.sizes.diameters)) / cells_per_d_s
+        histories[r] = replace(h, profile=replace(h.profile, cell=cells[r]))
     groups = {"all": train} if pooled else {}
     if not pooled:
         for r in train:
@@ -70,10 +82,13 @@ def analyse(run_dirs, holdout, profile_weight, pooled):
         key = "all" if pooled else f"{size_ratio(histories[r].case):.3g}"
         if key not in laws:
             raise SystemExit(f"segregation_predict: no training run of size ratio {key} for {r.name}")
-        comparison = compare_with_run(r, laws[key], ee=True)
+        comparison = compare_with_run(r, laws[key], ee=True, start=starts[r], cell=cells[r])
         comparisons[r] = comparison
         result["predictions"][r.name] = {"law": key, "shields": comparison["history"].profile.shields,
+                                         "start_s": starts[r],
                                          "rms_centroid_d_s": comparison["rms_centroid_d_s"],
+                                         "mean_offset_d_s": comparison["mean_offset_d_s"],
+                                         "rms_about_offset_d_s": comparison["rms_about_offset_d_s"],
                                          "rms_phi_s": comparison["rms_phi_s"],
                                          "within_bar_EL": comparison["rms_centroid_d_s"]["EL"] <= BAR_D_S}
     return result, comparisons
@@ -87,10 +102,13 @@ def markdown(result) -> str:
         law = c["law"]
         rms = ", ".join(f"{v:.3f}" for v in c["rms_centroid_d_s"].values())
         out.append(f"| d_l/d_s {key} | {', '.join(c['runs'])} | {law['s0']:.4g} | {law['n']:.3f} | {law['d0']:.4g} | {rms} |")
-    out += ["", "| held-out run | theta | centroid RMS, own I(z) (d_s) | centroid RMS, EE I(z) (d_s) | phi_s RMS, own | phi_s RMS, EE |",
-            "|---|---|---|---|---|---|"]
+    out += ["", "Centroid: RMS of the model's minus the grains' (its mean offset; the RMS about it), in d_s.", "",
+            "| held-out run | theta | from (s) | centroid, own I(z) | centroid, EE I(z) | phi_s RMS, own | phi_s RMS, EE |",
+            "|---|---|---|---|---|---|---|"]
     for name, p in result["predictions"].items():
-        out.append(f"| {name} | {p['shields']:.4f} | {p['rms_centroid_d_s']['EL']:.3f} | {p['rms_centroid_d_s']['EE']:.3f} | "
+        cells = [f"{p['rms_centroid_d_s'][k]:.3f} ({p['mean_offset_d_s'][k]:+.3f}; {p['rms_about_offset_d_s'][k]:.3f})"
+                 for k in ("EL", "EE")]
+        out.append(f"| {name} | {p['shields']:.4f} | {p['start_s']:g} | {cells[0]} | {cells[1]} | "
                    f"{p['rms_phi_s']['EL']:.3f} | {p['rms_phi_s']['EE']:.3f} |")
     return "\n".join(out)
 
@@ -110,8 +128,8 @@ def figure(comparisons, path) -> None:
         d_s = c["fine_diameter"]
         base = h.profile.bottom
         times = np.asarray(h.profile_time, float)
-        for colour, wanted in zip(colours, SNAPSHOTS):
-            k = int(np.argmin(np.abs(times - min(wanted, times[-1]))))
+        for colour, wanted in zip(colours, np.geomspace(times[0], times[-1], 4)):
+            k = int(np.argmin(np.abs(times - wanted)))
             zz = (np.asarray(h.profile_z) - base) / d_s
             ax.plot(h.phi_s[k], zz, ".", color=colour, ms=3, label=f"grains, t = {times[k]:.1f} s")
             ax.plot(c["predictions"]["EL"]["phi_s"][k], zz, "-", color=colour, lw=1.2)

@@ -268,3 +268,37 @@ def test_command_with_the_ee_profile(tmp_path):
     with xr.open_dataset(tmp_path / "segregation.nc", engine="h5netcdf") as ds:
         assert ds.attrs["datum"] == "z above the domain bottom"              # the EE output's own datum
         assert float(ds["centroid"][-1]) < float(ds["centroid"][0])
+
+
+def test_a_history_started_from_a_measured_state_and_the_grains_centroid():
+    """The model restarted at t0 from its own state at t0 goes on as the run from t = 0 (to the step's
+    difference); the centroid compared with a run's is the grains' (z weighted by phi_s times the solid
+    fraction), which differs from the phi_s-weighted one where the solid fraction varies; coarser cells
+    (DrivingProfile.cell) give the same descent within a few per cent of its size."""
+    from dataclasses import replace
+
+    from bedload.twophase.segregation import grain_centroid, history_column
+
+    case = load_case(BIDISPERSE)
+    profile = _synthetic_profile()
+    law = SegregationLaw(s0=0.2, n=0.8, d0=0.03, m=0.8)
+    column = model_column(case, profile, law)
+    t0, t = 2.0, np.array([2.0, 3.0, 5.0])
+    full = integrate(column["phi0"], column["dz"], column["rate"], column["diffusivity"], np.concatenate([[t0], t]))
+    from_zero = predict(CentroidHistory(case, profile, t, np.zeros(3)), law)["centroid"]
+    restarted = predict(CentroidHistory(case, profile, t, np.zeros(3), profile_z=column["z"], initial_time=t0,
+                                        initial_phi_s=full[0]), law)["centroid"]
+    assert np.max(np.abs(restarted - from_zero)) < 1e-3 * 0.004
+    with pytest.raises(InputError, match="before its initial time"):
+        predict(CentroidHistory(case, profile, np.array([1.0]), np.zeros(1), profile_z=column["z"], initial_time=t0,
+                                initial_phi_s=full[0]), law)
+    # the grains' centroid: a half-solid upper half of the column moves it down
+    col = {"z": np.array([0.5, 1.5]), "solid": np.array([0.6, 0.3])}
+    assert grain_centroid(col, np.array([1.0, 1.0])) == pytest.approx((0.5 * 0.6 + 1.5 * 0.3) / 0.9)
+    assert grain_centroid({"z": col["z"], "solid": np.zeros(2)}, np.array([1.0, 1.0])) == pytest.approx(1.0)
+    # coarser cells: 4 times thicker, the same descent within 5 % of it
+    coarse = replace(profile, cell=4 * float(np.median(np.diff(profile.z))))
+    assert history_column(CentroidHistory(case, coarse, t, np.zeros(3)), law)["z"].size < column["z"].size / 3
+    fine_run = predict(CentroidHistory(case, profile, np.array([0.0, 5.0]), np.zeros(2)), law)["centroid"]
+    coarse_run = predict(CentroidHistory(case, coarse, np.array([0.0, 5.0]), np.zeros(2)), law)["centroid"]
+    assert abs((coarse_run[1] - coarse_run[0]) / (fine_run[1] - fine_run[0]) - 1) < 0.05

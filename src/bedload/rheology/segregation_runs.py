@@ -18,7 +18,7 @@ from bedload.errors import InputError
 from bedload.rheology.segregation import load_timeseries
 
 __all__ = ["profile_from_analysis", "history_from_run", "compare_with_run", "law_points_of_run", "last_depth_change",
-           "SETTLING_AFTER_DEPTH_CHANGE"]
+           "SETTLING_AFTER_DEPTH_CHANGE", "settled_flow_start"]
 
 
 def profile_from_analysis(analysis, case=None, top_level: float = 0.5):
@@ -47,11 +47,17 @@ def profile_from_analysis(analysis, case=None, top_level: float = 0.5):
                           source="Euler-Lagrange run", datum="z above the domain bottom", shields=shields)
 
 
-def history_from_run(run_dir, name: str | None = None) -> CentroidHistory:
+def history_from_run(run_dir, name: str | None = None, *, start: float | None = None,
+                     cell: float | None = None) -> CentroidHistory:
     """The measured descent of a mixture's run directory: its own case, its driving profile
     (:func:`profile_from_analysis` of its ``profiles.nc``), the centroid of the fines (the smallest class)
     over time and phi_s = phi_fine / phi on the windows of ``phi_class`` (NaN where phi < 0.05), all from its
-    ``timeseries.nc``; z above the domain bottom."""
+    ``timeseries.nc``; z above the domain bottom. With ``start`` (s), the history begins at the first window
+    of ``phi_class`` that ends at or after it, the model starting there from that window's measured phi_s
+    (the times before it are dropped); ``cell`` (m): the thickness of the model's cells (default the run's
+    slices)."""
+    from dataclasses import replace
+
     from bedload.case import load_case
     from bedload.rheology.analysis import analyze_run
     from bedload.twophase.segregation import CentroidHistory, fine_class
@@ -66,21 +72,42 @@ def history_from_run(run_dir, name: str | None = None) -> CentroidHistory:
     total = phi_k.sum(axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         phi_s = np.where(total >= 0.05, phi_k[:, k, :] / np.where(total > 0, total, 1.0), np.nan)
-    return CentroidHistory(case=case, profile=profile_from_analysis(analysis, case), time=ts["time"].values,
-                           centroid=ts["centroid"].values[:, k], name=name or Path(run_dir).name,
-                           profile_time=ts["profile_time"].values, profile_z=ts["z"].values, phi_s=phi_s)
+    profile = profile_from_analysis(analysis, case)
+    if cell is not None:
+        profile = replace(profile, cell=float(cell))
+    time, centroid = ts["time"].values.astype(float), ts["centroid"].values[:, k].astype(float)
+    profile_time = ts["profile_time"].values.astype(float)
+    initial_time, initial = 0.0, None
+    if start is not None:
+        later = np.flatnonzero(profile_time >= start)
+        if later.size == 0:
+            raise InputError(f"run {str(run_dir)!r}: no window of phi_class ends at or after {start:g} s")
+        first = int(later[0])
+        initial_time, initial = float(profile_time[first]), phi_s[first]
+        keep = time >= initial_time - 1e-9
+        time, centroid = time[keep], centroid[keep]
+        profile_time, phi_s = profile_time[first:], phi_s[first:]
+    return CentroidHistory(case=case, profile=profile, time=time, centroid=centroid, name=name or Path(run_dir).name,
+                           profile_time=profile_time, profile_z=ts["z"].values, phi_s=phi_s,
+                           initial_time=initial_time, initial_phi_s=initial)
 
 
-def compare_with_run(run_dir, law=None, *, ee: bool = True, ee_options: dict | None = None) -> dict:
+def compare_with_run(run_dir, law=None, *, ee: bool = True, ee_options: dict | None = None,
+                     start: float | None = None, cell: float | None = None) -> dict:
     """The model against a mixture's run (issue 33, item 4): the run's measured history
     (:func:`history_from_run`) and the model's predictions with ``law`` (default the run's ``[segregation]``
     table), driven once by the run's own I(z) ("EL") and, with ``ee``, once by the EE model's at the run's
     measured Shields number ("EE"), that profile placed with its bed surface at the run's (the datums differ:
-    docs/mixtures.md). Returns {"history", "law", "predictions": {label: predict(...)}, "rms_centroid_d_s",
-    "rms_phi_s": {label: value}, "ee_profile"}."""
+    docs/mixtures.md). ``start`` and ``cell``: as :func:`history_from_run` (the EE drive on the same cells).
+    Returns {"history", "law", "predictions": {label: predict(...)}, "rms_centroid_d_s", "mean_offset_d_s"
+    and "rms_about_offset_d_s" (the model's centroid minus the grains': its RMS, its mean and the RMS about
+    that mean, which measures the descent free of a constant offset; in d_s), "rms_phi_s": {label: value},
+    "ee_profile"}."""
+    from dataclasses import replace
+
     from bedload.twophase.segregation import CentroidHistory, fine_class, predict, profile_from_ee, shifted
 
-    history = history_from_run(run_dir)
+    history = history_from_run(run_dir, start=start, cell=cell)
     law = law if law is not None else history.case.segregation_table.law()
     d_s = float(history.case.sizes.diameters[fine_class(history.case)])
     histories = {"EL": history}
@@ -89,14 +116,15 @@ def compare_with_run(run_dir, law=None, *, ee: bool = True, ee_options: dict | N
         theta = history.profile.shields
         ee_profile = profile_from_ee(history.case, theta if math.isfinite(theta) else None, **(ee_options or {}))
         placed = shifted(ee_profile, history.profile.top - ee_profile.top, history.profile.datum)
-        histories["EE"] = CentroidHistory(history.case, placed, history.time, history.centroid, history.name,
-                                          history.profile_time, history.profile_z, history.phi_s)
+        histories["EE"] = replace(history, profile=replace(placed, cell=cell))
     predictions = {label: predict(h, law) for label, h in histories.items()}
     rms_c = {label: float(np.sqrt(np.mean((p["centroid"] - history.centroid) ** 2))) / d_s
              for label, p in predictions.items()}
+    offset = {label: float(np.mean(p["centroid"] - history.centroid)) / d_s for label, p in predictions.items()}
+    spread = {label: float(np.std(p["centroid"] - history.centroid)) / d_s for label, p in predictions.items()}
     rms_p = {label: float(np.sqrt(np.nanmean((p["phi_s"] - history.phi_s) ** 2))) for label, p in predictions.items()}
     return {"history": history, "law": law, "predictions": predictions, "rms_centroid_d_s": rms_c,
-            "rms_phi_s": rms_p, "ee_profile": ee_profile, "fine_diameter": d_s}
+            "mean_offset_d_s": offset, "rms_about_offset_d_s": spread, "rms_phi_s": rms_p, "ee_profile": ee_profile, "fine_diameter": d_s}
 
 
 #: seconds after the Shields control's last change of the water depth before the flow counts as settled:
@@ -114,6 +142,15 @@ def last_depth_change(ts: xr.Dataset) -> float:
     depth = ts["control_water_depth_d"].values.astype(float)
     changed = np.flatnonzero(np.abs(depth - depth[-1]) > 1e-12 * abs(depth[-1]))
     return float(times[changed[-1]]) if changed.size else 0.0
+
+
+def settled_flow_start(run_dir) -> float:
+    """When a run's flow is settled (s): :data:`SETTLING_AFTER_DEPTH_CHANGE` after the Shields control's last
+    change of the water depth, or :data:`bedload.rheology.segregation.FIT_START` without a change."""
+    from bedload.rheology.segregation import FIT_START
+
+    change = last_depth_change(load_timeseries(run_dir))
+    return change + SETTLING_AFTER_DEPTH_CHANGE if change > 0 else FIT_START
 
 
 def law_points_of_run(run_dir, *, log_ratio: float = 1.25, level: float = 0.5, t_start: float | None = None,

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
@@ -39,7 +39,7 @@ __all__ = ["godunov_flux", "max_time_step", "advection_rate", "diffusion_step", 
            "DEFAULT_CFL", "column_grid", "initial_profile", "centroid", "inventory", "DrivingProfile", "granular_top",
            "profile_from_ee", "monodisperse", "fine_class", "case_initial_intervals", "segregate",
            "write_segregation", "model_column", "CentroidHistory", "predicted_centroid", "centroid_rms",
-           "calibrate", "predict", "profile_rms", "shifted"]
+           "calibrate", "predict", "profile_rms", "shifted", "grain_centroid", "history_column"]
 
 CFL_LIMIT = 0.5
 """The largest allowed cfl = dt max S / dz: the limit of the limited second-order scheme's monotonicity."""
@@ -168,13 +168,16 @@ def integrate(phi0, dz: float, rate_faces, diffusivity_faces, times: Sequence[fl
 
 
 # --- the column of a driving profile -------------------------------------------------------------------
-def column_grid(z, bottom: float, top: float):
-    """Uniform cells over [bottom, top] (m) of about the spacing of the driving profile's ``z``: (centres,
-    faces, dz)."""
+def column_grid(z, bottom: float, top: float, spacing: float | None = None):
+    """Uniform cells over [bottom, top] (m) of about ``spacing`` (m; default the spacing of the driving
+    profile's ``z``): (centres, faces, dz)."""
     z = np.asarray(z, dtype=float)
     if not top > bottom:
         raise InputError(f"segregation: the granular layer must have top > bottom (got {bottom:.4g}, {top:.4g} m)")
-    spacing = float(np.median(np.diff(z))) if z.size > 1 else (top - bottom) / 50
+    if spacing is not None and not spacing > 0:
+        raise InputError(f"segregation: the cell thickness must be > 0 (got {spacing})")
+    if spacing is None:
+        spacing = float(np.median(np.diff(z))) if z.size > 1 else (top - bottom) / 50
     n = max(int(round((top - bottom) / spacing)), 4)
     faces = np.linspace(bottom, top, n + 1)
     return 0.5 * (faces[1:] + faces[:-1]), faces, (top - bottom) / n
@@ -209,7 +212,8 @@ def inventory(phi, dz: float) -> np.ndarray:
 class DrivingProfile:
     """The inertial-number profile that drives the model, on its own z (m) and datum: ``inertial`` I(z) (-),
     ``phi`` the total solid fraction (-), the granular layer [``bottom``, ``top``] (m, same datum), ``source``
-    and ``datum`` in words, ``shields`` of the flow that gave it (NaN if unknown)."""
+    and ``datum`` in words, ``shields`` of the flow that gave it (NaN if unknown); ``cell`` the thickness (m)
+    of the model's cells over it (default: the profile's own spacing)."""
 
     z: np.ndarray
     inertial: np.ndarray
@@ -219,6 +223,7 @@ class DrivingProfile:
     source: str
     datum: str
     shields: float = float("nan")
+    cell: float | None = None
 
 
 def granular_top(z, phi, bottom: float, level: float = 0.5) -> float:
@@ -293,15 +298,17 @@ def case_initial_intervals(case, bottom: float, top: float):
 
 def model_column(case, profile: DrivingProfile, law, initial=None) -> dict:
     """The discrete column of the model: cells ``z`` and interior faces ``z_face`` (m) over the profile's
-    layer, their thickness ``dz``, I, S and D on the faces and the initial ``phi0`` (see :func:`segregate`)."""
+    layer, their thickness ``dz``, I, S and D on the faces, the initial ``phi0`` (see :func:`segregate`) and the
+    driving profile's total solid fraction on the cells (``solid``)."""
     d_s = float(case.sizes.diameters[fine_class(case)])
-    z_cells, faces, dz = column_grid(profile.z, profile.bottom, profile.top)
+    z_cells, faces, dz = column_grid(profile.z, profile.bottom, profile.top, profile.cell)
     inner = faces[1:-1]
     inertial = np.interp(inner, profile.z, profile.inertial)
     start = initial if initial is not None else case_initial_intervals(case, profile.bottom, profile.top)
     phi0 = np.asarray(start, dtype=float) if isinstance(start, np.ndarray) else initial_profile(faces, start)
+    solid = np.interp(z_cells, profile.z, np.nan_to_num(np.asarray(profile.phi, dtype=float)))
     return {"z": z_cells, "z_face": inner, "dz": dz, "inertial": inertial, "rate": law.rate(inertial, d_s),
-            "diffusivity": law.diffusivity(inertial, d_s), "phi0": phi0, "d_s": d_s}
+            "diffusivity": law.diffusivity(inertial, d_s), "phi0": phi0, "d_s": d_s, "solid": solid}
 
 
 def segregate(case, profile: DrivingProfile, *, duration: float | None = None, output_period: float | None = None,
@@ -387,7 +394,9 @@ def write_segregation(ds: xr.Dataset, out_dir) -> dict:
 class CentroidHistory:
     """A measured descent: the fines' centroid ``centroid`` (m, in the datum of ``profile``) at ``time`` (s,
     from the start of the flow) of a run of ``case``, driven by ``profile``; optionally the measured
-    concentration ``phi_s`` on (``profile_time`` (s), ``profile_z`` (m, same datum)); ``name`` labels it."""
+    concentration ``phi_s`` on (``profile_time`` (s), ``profile_z`` (m, same datum)); ``name`` labels it.
+    With ``initial_phi_s`` (on ``profile_z``), the model starts from it at ``initial_time`` (s) instead of
+    from the case's initial fines at t = 0 (the history's times are then all >= ``initial_time``)."""
 
     case: object
     profile: DrivingProfile
@@ -397,20 +406,46 @@ class CentroidHistory:
     profile_time: np.ndarray | None = None
     profile_z: np.ndarray | None = None
     phi_s: np.ndarray | None = None
+    initial_time: float = 0.0
+    initial_phi_s: np.ndarray | None = None
+
+
+def grain_centroid(column: dict, phi) -> np.ndarray:
+    """The centroid (m) of the fines' grains in the model: z weighted by phi_s times the driving profile's
+    solid fraction (the fines' partial volume fraction), as a run measures it; where the solid fraction is
+    unknown (zero everywhere), by phi_s alone (:func:`centroid`)."""
+    solid = column["solid"]
+    return centroid(column["z"], np.asarray(phi) * solid) if np.any(solid > 0) else centroid(column["z"], phi)
+
+
+def history_column(history: CentroidHistory, law) -> dict:
+    """:func:`model_column` of a history: from the case's initial fines, or from the history's measured
+    ``initial_phi_s`` interpolated onto the model's cells (NaN, where the run had too little solid, as 0)."""
+    if history.initial_phi_s is None:
+        return model_column(history.case, history.profile, law)
+    column = model_column(history.case, history.profile, law)
+    measured = np.nan_to_num(np.asarray(history.initial_phi_s, dtype=float))
+    column["phi0"] = np.clip(np.interp(column["z"], np.asarray(history.profile_z, dtype=float), measured), 0.0, 1.0)
+    return column
 
 
 def predict(history: CentroidHistory, law, cfl: float = DEFAULT_CFL, dt: float | None = None) -> dict:
-    """The model's answer for a history with ``law``, from the case's initial fines: ``centroid`` (m) at its
-    times and, when it has profiles, ``phi_s`` on (profile_time, profile_z), NaN outside the model's layer.
-    ``dt`` (s): a fixed step, shortened to the limit when the law's S needs it (default: the limit)."""
-    column = model_column(history.case, history.profile, law)
+    """The model's answer for a history with ``law``, from the case's initial fines at t = 0 or from the
+    history's measured ``initial_phi_s`` at ``initial_time``: ``centroid`` (m, of the grains:
+    :func:`grain_centroid`) at its times and, when it has profiles, ``phi_s`` on (profile_time, profile_z),
+    NaN outside the model's layer. ``dt`` (s): a fixed step, shortened to the limit when the law's S needs it
+    (default: the limit)."""
+    column = history_column(history, law)
     times = np.asarray(history.time, dtype=float)
     wanted = times if history.profile_time is None else np.concatenate([times, history.profile_time])
     grid, inverse = np.unique(wanted, return_inverse=True)
+    if grid.size and grid[0] < history.initial_time - 1e-12:
+        raise InputError(f"history {history.name!r}: times before its initial time {history.initial_time:g} s")
     if dt is not None:
         dt = min(dt, max_time_step(column["dz"], column["rate"], cfl))
-    phi = integrate(column["phi0"], column["dz"], column["rate"], column["diffusivity"], grid, cfl=cfl, dt=dt)
-    out = {"centroid": centroid(column["z"], phi)[inverse[:times.size]]}
+    phi = integrate(column["phi0"], column["dz"], column["rate"], column["diffusivity"],
+                    np.maximum(grid - history.initial_time, 0.0), cfl=cfl, dt=dt)
+    out = {"centroid": grain_centroid(column, phi)[inverse[:times.size]]}
     if history.profile_time is not None:
         z_obs = np.asarray(history.profile_z, dtype=float)
         inside = (z_obs >= history.profile.bottom) & (z_obs <= history.profile.top)
@@ -430,8 +465,7 @@ def profile_rms(history: CentroidHistory, law, cfl: float = DEFAULT_CFL) -> floa
 def predicted_centroid(history: CentroidHistory, law, cfl: float = DEFAULT_CFL, dt: float | None = None) -> np.ndarray:
     """The model's centroid (m) at the history's times, with ``law``, from the case's initial fines; ``dt``
     (s): a fixed step, shortened to the limit when the law's S needs it (default: the limit)."""
-    return predict(CentroidHistory(history.case, history.profile, history.time, history.centroid), law, cfl,
-                   dt)["centroid"]
+    return predict(replace(history, profile_time=None, phi_s=None), law, cfl, dt)["centroid"]
 
 
 def centroid_rms(history: CentroidHistory, law, cfl: float = DEFAULT_CFL) -> float:
@@ -462,7 +496,7 @@ def calibrate(histories: Sequence[CentroidHistory], initial=None, *, tie_m_to_n:
 
     steps = []
     for h in histories:
-        column = model_column(h.case, h.profile, start)
+        column = history_column(h, start)
         steps.append(0.5 * max_time_step(column["dz"], column["rate"], cfl))
 
     use_profiles = profile_weight > 0
@@ -493,6 +527,5 @@ def calibrate(histories: Sequence[CentroidHistory], initial=None, *, tie_m_to_n:
 
 def shifted(profile: DrivingProfile, offset: float, datum: str) -> DrivingProfile:
     """The profile moved up by ``offset`` (m) into another datum (described by ``datum``)."""
-    return DrivingProfile(z=profile.z + offset, inertial=profile.inertial, phi=profile.phi,
-                          bottom=profile.bottom + offset, top=profile.top + offset, source=profile.source,
-                          datum=datum, shields=profile.shields)
+    return replace(profile, z=profile.z + offset, bottom=profile.bottom + offset, top=profile.top + offset,
+                   datum=datum)
