@@ -1,5 +1,5 @@
-"""The --json/--md outputs shared by the analysis benchmarks (averaging_windows, fit_identifiability,
-high_i_bins): checked before any work with the package's one output-path check, written atomically."""
+"""The --json/--md/--figure outputs shared by the analysis benchmarks (averaging_windows, fit_identifiability,
+high_i_bins, segregation_law, segregation_predict): checked before any work with the package's one output-path check, written atomically."""
 
 from __future__ import annotations
 
@@ -11,8 +11,9 @@ from bedload.io.paths import check_output_file
 
 
 def check_report_outputs(parser, args) -> None:
-    """parser.error (exit 2, one line) when ``args.json`` or ``args.md`` cannot be written."""
-    for path, flag in ((args.json, "--json"), (args.md, "--md")):
+    """parser.error (exit 2, one line) when ``args.json``, ``args.md`` or (where the benchmark has one)
+    ``args.figure`` cannot be written."""
+    for path, flag in ((args.json, "--json"), (args.md, "--md"), (getattr(args, "figure", None), "--figure")):
         if path is not None:
             try:
                 check_output_file(path, flag, literal=True)

@@ -47,6 +47,17 @@ def run_directories(paths) -> list[Path]:
     return runs
 
 
+def runs_parser(description: str) -> argparse.ArgumentParser:
+    """The parser of the segregation benchmarks: the runs (directories of runs or campaign archives) and
+    their --json, --md and --figure outputs."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("runs", nargs="+", help="mixture run directories or directories of them (campaign archives)")
+    parser.add_argument("--json", type=Path, help="write the result as JSON")
+    parser.add_argument("--md", type=Path, help="write the markdown report")
+    parser.add_argument("--figure", type=Path, help="write the figure (PNG)")
+    return parser
+
+
 def group_fit(points, select, exponent, resamples, seed):
     from bedload.rheology.segregation import fit_law_over_runs
 
@@ -168,7 +179,7 @@ def figure(result, points, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from bedload.io.atomic import atomic_path
+    from bedload.io.atomic import save_figure
 
     law = result["law"]
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.4))
@@ -202,36 +213,24 @@ def figure(result, points, path) -> None:
     bx.set(yscale="log", xlabel="Shields number of the run", ylabel=f"w* / I^{law['n']:.2f}",
            title="the prefactor per window (bands: 95 % of A per size ratio)")
     fig.tight_layout()
-    with atomic_path(Path(path), suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=130, format="png")
+    save_figure(fig, path, dpi=130)
     plt.close(fig)
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("runs", nargs="+", help="mixture run directories or directories of them (campaign archives)")
+    parser = runs_parser(__doc__.split("\n\n")[0])
     parser.add_argument("--log-ratio", type=float, default=1.25, help="each window this many times longer than the last (> 1)")
     parser.add_argument("--phase", choices=("settled", "averaging", "all"), default="settled",
                         help="the windows that count: the settled flow's (default: 2 s after the last change "
                         "of the water depth on), the averaging phase's, or all from 1 s")
     parser.add_argument("--resamples", type=int, default=2000, help="bootstrap resamples over runs (>= 100)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--json", type=Path, help="write the result as JSON")
-    parser.add_argument("--md", type=Path, help="write the markdown report")
-    parser.add_argument("--figure", type=Path, help="write the collapse figure (PNG)")
     args = parser.parse_args(argv)
     check_report_outputs(parser, args)
     if not args.log_ratio > 1 or not math.isfinite(args.log_ratio):
         parser.error(f"--log-ratio: must be > 1 (got {args.log_ratio})")
     if args.resamples < 100:
         parser.error(f"--resamples: must be >= 100 (got {args.resamples})")
-    if args.figure is not None:
-        from bedload.errors import InputError
-        from bedload.io.paths import check_output_file
-        try:
-            check_output_file(args.figure, "--figure", literal=True)
-        except InputError as error:
-            parser.error(str(error))
     runs = run_directories(args.runs)
     result, points = analyse(runs, args.log_ratio, args.phase, args.resamples, args.seed)
     write_report(markdown(result), result, args)

@@ -22,7 +22,6 @@ the model with each drive, and the centroid against ln t.
 
 from __future__ import annotations
 
-import argparse
 import fnmatch
 import math
 import sys
@@ -32,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from report_outputs import check_report_outputs, write_report
-from segregation_law import run_directories
+from segregation_law import run_directories, runs_parser
 
 #: the model's cells per fine diameter (the runs' slices are d/30; d_s/10 resolves the fine layer's front and
 #: lets the model step 2-3 times longer)
@@ -118,7 +117,7 @@ def figure(comparisons, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from bedload.io.atomic import atomic_path
+    from bedload.io.atomic import save_figure
 
     rows = len(comparisons)
     fig, axes = plt.subplots(rows, 2, figsize=(11, 3.6 * rows), squeeze=False)
@@ -148,31 +147,19 @@ def figure(comparisons, path) -> None:
         bx.set(xscale="log", xlabel="t (s)", ylabel="fines' centroid (d_s)", title="centroid of the fines")
         bx.legend(fontsize=8)
     fig.tight_layout()
-    with atomic_path(Path(path), suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("runs", nargs="+", help="mixture run directories or directories of them (campaign archives)")
+    parser = runs_parser(__doc__.split("\n\n")[0])
     parser.add_argument("--holdout", nargs="+", default=["*_t0.2"], help="fnmatch patterns of the held-out runs' names")
     parser.add_argument("--profile-weight", type=float, default=1.0, help="weight of the phi_s profiles in the calibration (>= 0)")
     parser.add_argument("--pooled", action="store_true", help="one law for all size ratios")
-    parser.add_argument("--json", type=Path)
-    parser.add_argument("--md", type=Path)
-    parser.add_argument("--figure", type=Path)
     args = parser.parse_args(argv)
     check_report_outputs(parser, args)
     if not (args.profile_weight >= 0 and math.isfinite(args.profile_weight)):
         parser.error(f"--profile-weight: must be finite and >= 0 (got {args.profile_weight})")
-    if args.figure is not None:
-        from bedload.errors import InputError
-        from bedload.io.paths import check_output_file
-        try:
-            check_output_file(args.figure, "--figure", literal=True)
-        except InputError as error:
-            parser.error(str(error))
     result, comparisons = analyse(run_directories(args.runs), args.holdout, args.profile_weight, args.pooled)
     write_report(markdown(result), result, args)
     if args.figure is not None:
