@@ -72,11 +72,11 @@ def group_fit(points, select, exponent, resamples, seed):
 
 def ratio_of(a, b):
     """A_a / A_b with the 95 % interval of the ratio of the two groups' independent bootstrap samples."""
-    from bedload.rheology.fitting import _interval
+    from bedload.rheology.intervals import percentile_interval
 
     n = min(len(a["A_samples"]), len(b["A_samples"]))
     samples = np.asarray(a["A_samples"][:n]) / np.asarray(b["A_samples"][:n])
-    return {"ratio": a["A"] / b["A"], "interval": _interval(samples)}
+    return {"ratio": a["A"] / b["A"], "interval": percentile_interval(samples)}
 
 
 def public(fit):

@@ -36,6 +36,7 @@ from bedload.laws.rheology import JOP_CLASSICAL, PAPER_BEDLOAD, friction_coeffic
 
 from .analysis import DENSE_PHI, analyze_run, run_case
 from .binning import MIN_POINTS_PER_BIN, bin_points
+from .intervals import CONFIDENCE, percentile_interval
 
 __all__ = [
     "DEFAULT_RANGE",
@@ -56,7 +57,6 @@ __all__ = [
 DEFAULT_RANGE = (1e-2, 3.0)
 """The paper's fitting range of the inertial number (section 4.1)."""
 
-CONFIDENCE = 0.95
 BINS_PER_DECADE = 4
 WEIGHTS = ("equal", "stderr")
 """How the least squares weight their points: ``"equal"`` (default) or ``"stderr"`` (residual / standard
@@ -269,12 +269,7 @@ def _check_options(range_, inertial, phi_max, n_bootstrap, min_bootstrap: int = 
     return (lo, hi)
 
 
-def _interval(samples):
-    samples = np.asarray(samples, dtype=float)
-    if samples.size < 2:
-        return [float("nan"), float("nan")]
-    a = 100 * (1 - CONFIDENCE) / 2
-    return [float(np.percentile(samples, a)), float(np.percentile(samples, 100 - a))]
+_interval = percentile_interval
 
 
 def _check_point_options(bins_per_decade, weights, surface_exclusion):

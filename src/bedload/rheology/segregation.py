@@ -237,7 +237,7 @@ def fit_law_over_runs(runs, *, exponent: float | None = None, resamples: int = 2
     prefactor between groups of runs at a common n). Returns A, n, their intervals ([nan, nan] for a fixed n),
     the rms of the residuals in ln w (the scatter about the law), the points and runs used, and with
     ``keep_samples`` the bootstrap's values of A (``A_samples``, to compare groups)."""
-    from bedload.rheology.fitting import _interval
+    from bedload.rheology.intervals import percentile_interval as _interval
 
     pairs = [_usable(i, w) for i, w in runs]
     pairs = [(x, y) for x, y in pairs if x.size]

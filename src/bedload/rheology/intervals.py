@@ -1,0 +1,20 @@
+"""Bootstrap confidence intervals: the percentile interval of resampled values, at the one confidence level
+the rheology fits and the segregation law report (95 %)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["CONFIDENCE", "percentile_interval"]
+
+CONFIDENCE = 0.95
+
+
+def percentile_interval(samples) -> list[float]:
+    """[low, high]: the (1 - CONFIDENCE)/2 and (1 + CONFIDENCE)/2 percentiles of ``samples`` (NaN, NaN with
+    fewer than two)."""
+    samples = np.asarray(samples, dtype=float)
+    if samples.size < 2:
+        return [float("nan"), float("nan")]
+    a = 100 * (1 - CONFIDENCE) / 2
+    return [float(np.percentile(samples, a)), float(np.percentile(samples, 100 - a))]
