@@ -64,7 +64,7 @@ def _settled():
 
 
 def patched_example(source: str, cell: float, end_time: float, period: float, out: Path,
-                    start: str = "example") -> str:
+                    start: str = "example", fluid_drag: str = "updated") -> str:
     """The example's text with a ``cell`` x ``cell`` (in d_large) cell, a headless run to ``end_time`` and a
     measurement every ``period`` s printed as one line and saved as a numpy file.
 
@@ -73,7 +73,11 @@ def patched_example(source: str, cell: float, end_time: float, period: float, ou
     up over about 4 s. ``start="settled"`` is ours (issue 33): the deposition goes on until the grains are at
     rest (kinetic energy below :data:`SETTLED_KE` m g d per grain), their velocities are zeroed, the fluid is
     solved over the still bed for :data:`SETTLED_FLUID_SPINUP` s (its steady state), and only then do the
-    grains feel it, so that the flow is at full strength from its first step, as in a bedload run."""
+    grains feel it, so that the flow is at full strength from its first step, as in a bedload run.
+    ``fluid_drag="updated"`` (the default) recomputes the drag of the still grains on the fluid every fluid
+    period of that spin-up, as the coupled loop does; ``"frozen"`` (the first version of this protocol) keeps
+    the drag averageProfile() computed once with the fluid at rest, Stokes drag only, so the fluid runs
+    through the bed and the grains meet a flow far stronger than the steady one (docs/validation/segregation.md)."""
     def setting(text, name, value):
         new, count = re.subn(rf"^{name}\s*=.*$", f"{name} = {value}", text, count=1, flags=re.M)
         if count != 1:
@@ -105,9 +109,18 @@ def patched_example(source: str, cell: float, end_time: float, period: float, ou
             raise SystemExit("yade example: its deposition test was not found (another YADE version?)")
         zero = ("for _b in O.bodies:\n{i}\tif _b is not None and _b.dynamic:\n{i}\t\t_b.state.vel = Vector3.Zero; "
                 "_b.state.angVel = Vector3.Zero\n{i}")
+        if fluid_drag == "updated":
+            # the drag HydroForceEngine feeds the fluid is the one averageProfile() computed last, from the fluid
+            # velocity of then: over a bed at rest it must be brought up to date as the fluid accelerates, every
+            # fluid period as in the coupled loop, or the fluid flows through the bed against Stokes drag only
+            spinup = (f"for _k in range(int(round({SETTLED_FLUID_SPINUP} / fluidResolPeriod))):\n{{i}}\t"
+                      "hydroEngine.averageProfile(); hydroEngine.fluidResolution(fluidResolPeriod, dtFluid)")
+        elif fluid_drag == "frozen":
+            spinup = f"hydroEngine.averageProfile()\n{{i}}hydroEngine.fluidResolution({SETTLED_FLUID_SPINUP}, dtFluid)"
+        else:
+            raise SystemExit(f"--settled-drag must be 'updated' or 'frozen', got {fluid_drag!r}")
         text, count = re.subn(r"^(\s*)hydroEngine\.fluidResolution\(1\., dtFluid\).*$",
-                              lambda m: m.group(1) + zero.format(i=m.group(1)) + "hydroEngine.averageProfile()\n" +
-                              m.group(1) + f"hydroEngine.fluidResolution({SETTLED_FLUID_SPINUP}, dtFluid)", text,
+                              lambda m: m.group(1) + zero.format(i=m.group(1)) + spinup.format(i=m.group(1)), text,
                               count=1, flags=re.M)
         if count != 1:
             raise SystemExit("yade example: its first fluid resolution was not found (another YADE version?)")
@@ -263,6 +276,10 @@ def main(argv=None) -> int:
                         help="the start-up protocol: 'settled' (default; ours: the fluid, at its steady state "
                         "over the bed at rest, switched on once the bed has settled) or 'example' (YADE's own: "
                         "the fluid on over the still settling grains)")
+    parser.add_argument("--settled-drag", choices=("updated", "frozen"), default="updated",
+                        help="--start settled: the still grains' drag on the fluid during its spin-up, recomputed "
+                        "every fluid period ('updated', default) or computed once with the fluid at rest ('frozen', "
+                        "the first version, for the record)")
     args = parser.parse_args(argv)
     if not EXAMPLE.is_file():
         print(f"error: {EXAMPLE} not found; install YADE (apt-get install yade)", file=sys.stderr)
@@ -274,7 +291,8 @@ def main(argv=None) -> int:
     if not args.parse_only:
         for old in out.glob("profile_*.npy"):
             old.unlink()
-        script = patched_example(EXAMPLE.read_text(), args.cell, args.end, args.period, out, start=args.start)
+        script = patched_example(EXAMPLE.read_text(), args.cell, args.end, args.period, out, start=args.start,
+                                 fluid_drag=args.settled_drag)
         wall, cpu = run_yade_script(script, out, log)
     lines = log.read_text().splitlines()
     t0 = next(float(line.split()[1]) for line in lines if line.startswith("FLUID_ON"))
@@ -288,7 +306,7 @@ def main(argv=None) -> int:
     z = np.array([centroids(p, dz) for p in profiles])
     sel = flow >= args.average_from
     rate, err = log_rate(flow, z[:, 1], args.fit_start)
-    summary = {"example": str(EXAMPLE), "start": args.start, "cell_d": args.cell, "end_time_s": args.end, "fluid_on_s": t0,
+    summary = {"example": str(EXAMPLE), "start": args.start, "settled_drag": args.settled_drag, "cell_d": args.cell, "end_time_s": args.end, "fluid_on_s": t0,
                "window_s": [args.average_from, float(flow[-1])],
                "shields_mixture_diameter": float(theta_mix[sel].mean()),
                "shields_d_large": float(theta_large[sel].mean()), "qs_star": float(qs_star[sel].mean()),
