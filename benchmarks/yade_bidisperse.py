@@ -276,6 +276,8 @@ def main(argv=None) -> int:
                         help="the start-up protocol: 'settled' (default; ours: the fluid, at its steady state "
                         "over the bed at rest, switched on once the bed has settled) or 'example' (YADE's own: "
                         "the fluid on over the still settling grains)")
+    parser.add_argument("--archive", type=Path, help="also write the summary and a small series (centroids, theta, "
+                        "Qs*, the class profiles at --times) here, to commit")
     parser.add_argument("--settled-drag", choices=("updated", "frozen"), default="updated",
                         help="--start settled: the still grains' drag on the fluid during its spin-up, recomputed "
                         "every fluid period ('updated', default) or computed once with the fluid at rest ('frozen', "
@@ -331,6 +333,16 @@ def main(argv=None) -> int:
     np.savez(out / "yade_series.npz", t=flow, centroid=z, phi=profiles[:, :2], z_d=profiles[0, 4],
              shields_d_large=theta_large, qs_star=qs_star)
     write_summary(summary, out)
+    if args.archive:
+        # the small record to commit: the summary, the centroids and the theta, Qs* series at every
+        # measurement, the class profiles at --times only
+        args.archive.mkdir(parents=True, exist_ok=True)
+        picks = sorted({int(np.argmin(np.abs(flow - when))) for when in args.times})
+        tmp = args.archive / "yade_series_small.npz.tmp.npz"
+        np.savez_compressed(tmp, t=flow, centroid=z, shields_d_large=theta_large, qs_star=qs_star,
+                            profile_t=flow[picks], phi=profiles[picks, :2], z_d=profiles[0, 4])
+        tmp.replace(args.archive / "yade_series_small.npz")
+        write_summary(summary, args.archive)
     return 0
 
 
