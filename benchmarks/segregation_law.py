@@ -9,9 +9,10 @@ Each argument is a mixture's run directory (``timeseries.nc`` and ``profiles.nc`
 campaign's archive). Per run, :func:`bedload.rheology.segregation_runs.law_points_of_run`: windows each
 ``--log-ratio`` times longer than the one before from 1 s on, in each the least-squares descent velocity of
 the fines' centroid w and the lower edge of the fine layer (half the peak of phi_fine), whose I_dry is read
-from the run's time-averaged profile. By default only the windows of the settled flow count (``--phase
-settled``: from 2 s after the Shields control's last change of the water depth, the flow at the depth that
-profile was measured at); ``--phase averaging``: the averaging phase's only; ``--phase all``: all from 1 s.
+from the run's time-averaged profile. By default only the windows of the steady flow count (``--phase
+steady``: the window's mean Shields number within 10 % of the averaging phase's, the flow that profile
+describes to that tolerance); ``--phase settled``: from 2 s after the Shields control's last change of the
+water depth; ``--phase averaging``: the averaging phase's only; ``--phase all``: all from 1 s.
 
 The answers, each with a 95 % interval from a bootstrap over runs (:func:`fit_law_over_runs`):
 - the law w / sqrt(g d_s) = A I^n on all runs, and its scatter (rms of ln w about it);
@@ -91,13 +92,13 @@ def analyse(run_dirs, log_ratio, phase, resamples, seed):
     for run in run_dirs:
         ds = law_points_of_run(run, log_ratio=log_ratio)
         use = {"all": np.ones(ds.sizes["profile_time"], bool), "averaging": ds["in_averaging"].values,
-               "settled": ds["in_settled_flow"].values}[phase]
+               "settled": ds["in_settled_flow"].values, "steady": ds["in_steady_flow"].values}[phase]
         ts = load_timeseries(run)
         fine = int(np.argmin(ts["class_diameter"].values))
         rate, rate_err = log_descent(ts["time"].values, ts["centroid"].values[:, fine])
         a = ds.attrs
         p = {"name": a["name"], "r": a["size_ratio"], "layers": a["fine_layers"], "shields": a["shields"],
-             "target": round(float(np.nanmean(ds["shields"].values)), 2), "I": ds["inertial_edge"].values[use],
+             "target": a["shields_target"] if np.isfinite(a["shields_target"]) else round(a["shields"], 2), "I": ds["inertial_edge"].values[use],
              "w": ds["w_star"].values[use], "t": ds["profile_time"].values[use],
              "I_all": ds["inertial_edge"].values, "w_all": ds["w_star"].values, "used": use}
         points.append(p)
@@ -220,9 +221,10 @@ def figure(result, points, path) -> None:
 def main(argv=None) -> int:
     parser = runs_parser(__doc__.split("\n\n")[0])
     parser.add_argument("--log-ratio", type=float, default=1.25, help="each window this many times longer than the last (> 1)")
-    parser.add_argument("--phase", choices=("settled", "averaging", "all"), default="settled",
-                        help="the windows that count: the settled flow's (default: 2 s after the last change "
-                        "of the water depth on), the averaging phase's, or all from 1 s")
+    parser.add_argument("--phase", choices=("steady", "settled", "averaging", "all"), default="steady",
+                        help="the windows that count: the steady flow's (default: the window's mean Shields "
+                        "number within 10 %% of the averaging phase's), the settled flow's (2 s after the last "
+                        "change of the water depth on), the averaging phase's, or all from 1 s")
     parser.add_argument("--resamples", type=int, default=2000, help="bootstrap resamples over runs (>= 100)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)

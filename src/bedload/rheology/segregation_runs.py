@@ -18,7 +18,7 @@ from bedload.errors import InputError
 from bedload.rheology.segregation import load_timeseries
 
 __all__ = ["profile_from_analysis", "history_from_run", "compare_with_run", "law_points_of_run", "last_depth_change",
-           "SETTLING_AFTER_DEPTH_CHANGE", "settled_flow_start"]
+           "SETTLING_AFTER_DEPTH_CHANGE", "settled_flow_start", "STEADY_SHIELDS_TOLERANCE"]
 
 
 def profile_from_analysis(analysis, case=None, top_level: float = 0.5):
@@ -153,8 +153,13 @@ def settled_flow_start(run_dir) -> float:
     return change + SETTLING_AFTER_DEPTH_CHANGE if change > 0 else FIT_START
 
 
+#: a window's flow is at the run's measured conditions when its mean Shields number is within this fraction of
+#: the averaging phase's (the start-up's overshoot and the Shields control's first depths fall outside)
+STEADY_SHIELDS_TOLERANCE = 0.1
+
+
 def law_points_of_run(run_dir, *, log_ratio: float = 1.25, level: float = 0.5, t_start: float | None = None,
-                      name: str | None = None) -> xr.Dataset:
+                      name: str | None = None, shields_tolerance: float = STEADY_SHIELDS_TOLERANCE) -> xr.Dataset:
     """The segregation law's points of a mixture's run directory (issue 33, item 2):
     :func:`bedload.rheology.segregation.descent_law_points` on its ``timeseries.nc`` and its analysed
     profiles, on windows each ``log_ratio`` times longer than the one before, from ``t_start`` (s; default
@@ -192,10 +197,15 @@ def law_points_of_run(run_dir, *, log_ratio: float = 1.25, level: float = 0.5, t
     points["in_settled_flow"] = ("profile_time", low >= settled_from,
                                  {"long_name": "the window starts once the flow is at its final water depth"})
     in_avg = t >= averaging_start
+    run_shields = float(np.nanmean(shields[in_avg])) if in_avg.any() else float("nan")
+    points["in_steady_flow"] = ("profile_time", np.abs(points["shields"].values / run_shields - 1.0) <= shields_tolerance,
+                                {"long_name": f"the window's mean Shields number is within {shields_tolerance:g} "
+                                              "of the averaging phase's"})
     points.attrs.update({
         "name": name or Path(run_dir).name, "size_ratio": float(large.diameter / fine.diameter),
         "fine_layers": float(fine.layers) if fine.layers is not None else float("nan"),
         "fine_diameter": float(fine.diameter), "large_diameter": float(large.diameter),
         "averaging_start": averaging_start, "settled_from": settled_from,
-        "shields": float(np.nanmean(shields[in_avg])) if in_avg.any() else float("nan")})
+        "shields": run_shields, "shields_target": float(ts.attrs.get("shields_target", float("nan"))),
+        "shields_tolerance": shields_tolerance})
     return points
