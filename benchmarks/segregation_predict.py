@@ -10,9 +10,9 @@ Each argument is a mixture's run directory or a directory of them (a campaign's 
 names match a ``--holdout`` pattern (fnmatch) are held out; the law (S0, n, D0 with m = n) is calibrated by
 :func:`bedload.twophase.segregation.calibrate` on the others, of each size ratio apart (``--pooled``: on all
 of them at once), on their centroid histories plus ``--profile-weight`` times their phi_s profiles, each
-from the start of its settled flow (:func:`~bedload.rheology.segregation_runs.settled_flow_start`: 2 s after
-the Shields control's last change of the water depth), the model starting there from the measured phi_s, on
-cells d_s/10 thick. Each
+from the start of its steady flow (the first window whose Shields number is within 10 % of the averaging
+phase's, as benchmarks/segregation_law.py counts them), the model starting there from the measured phi_s,
+on cells d_s/5 thick. Each
 held-out run is then predicted with its size ratio's law (:func:`bedload.rheology.segregation_runs.
 compare_with_run`): the RMS of the centroid over the run in d_s (the issue's bar: 0.3 d_s, driven by the run's
 own I(z)), its mean offset and the RMS about it, and the RMS of phi_s, for both drives. The figure: per
@@ -33,9 +33,10 @@ import numpy as np
 from report_outputs import check_report_outputs, write_report
 from segregation_law import run_directories, runs_parser
 
-#: the model's cells per fine diameter (the runs' slices are d/30; d_s/10 resolves the fine layer's front and
-#: lets the model step 2-3 times longer)
-CELLS_PER_D_S = 10
+#: the model's cells per fine diameter (the runs' slices are d/30 = d_s/20 to d_s/15; d_s/5 still puts 5-10
+#: cells across the fine layer, and lets the model step 3-4 times longer on 3-4 times fewer cells: the same
+#: descent within 5 % at four times thicker cells, tests/twophase/test_segregation.py)
+CELLS_PER_D_S = 5
 BAR_D_S = 0.3
 
 
@@ -48,8 +49,17 @@ def size_ratio(case) -> float:
     return float(max(diameters) / min(diameters))
 
 
+def steady_start(points) -> float:
+    """The start (s) of a run's first window of steady flow (its Shields number within 10 % of the averaging
+    phase's: :func:`bedload.rheology.segregation_runs.law_points_of_run`)."""
+    steady = points["window_start"].values[points["in_steady_flow"].values]
+    if steady.size == 0:
+        raise SystemExit(f"segregation_predict: run {points.attrs['name']} has no window of steady flow")
+    return float(steady[0])
+
+
 def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D_S):
-    from bedload.rheology.segregation_runs import compare_with_run, history_from_run, settled_flow_start
+    from bedload.rheology.segregation_runs import compare_with_run, history_from_run, law_points_of_run
     from bedload.twophase.segregation import calibrate
 
     held = [r for r in run_dirs if any(fnmatch.fnmatch(r.name, p) for p in holdout)]
@@ -57,7 +67,7 @@ def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D
     if not held or not train:
         raise SystemExit(f"segregation_predict: --holdout {holdout} leaves {len(train)} runs to calibrate on and "
                          f"{len(held)} to predict; both must be at least one")
-    starts = {r: settled_flow_start(r) for r in run_dirs}
+    starts = {r: steady_start(law_points_of_run(r)) for r in run_dirs}
     histories, cells = {}, {}
     for r in run_dirs:
         h = history_from_run(r, start=starts[r])
