@@ -26,7 +26,6 @@ import fnmatch
 import math
 import sys
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import tomllib
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import xarray as xr
@@ -17,8 +18,11 @@ import xarray as xr
 from bedload.errors import InputError
 from bedload.rheology.segregation import load_timeseries
 
+if TYPE_CHECKING:
+    from bedload.twophase.segregation import CentroidHistory
+
 __all__ = ["profile_from_analysis", "history_from_run", "compare_with_run", "law_points_of_run", "last_depth_change",
-           "SETTLING_AFTER_DEPTH_CHANGE", "settled_flow_start", "STEADY_SHIELDS_TOLERANCE"]
+           "SETTLING_AFTER_DEPTH_CHANGE", "STEADY_SHIELDS_TOLERANCE"]
 
 
 def profile_from_analysis(analysis, case=None, top_level: float = 0.5):
@@ -105,7 +109,7 @@ def compare_with_run(run_dir, law=None, *, ee: bool = True, ee_options: dict | N
     "ee_profile"}."""
     from dataclasses import replace
 
-    from bedload.twophase.segregation import CentroidHistory, fine_class, predict, profile_from_ee, shifted
+    from bedload.twophase.segregation import fine_class, predict, profile_from_ee, shifted
 
     history = history_from_run(run_dir, start=start, cell=cell)
     law = law if law is not None else history.case.segregation_table.law()
@@ -124,7 +128,8 @@ def compare_with_run(run_dir, law=None, *, ee: bool = True, ee_options: dict | N
     spread = {label: float(np.std(p["centroid"] - history.centroid)) / d_s for label, p in predictions.items()}
     rms_p = {label: float(np.sqrt(np.nanmean((p["phi_s"] - history.phi_s) ** 2))) for label, p in predictions.items()}
     return {"history": history, "law": law, "predictions": predictions, "rms_centroid_d_s": rms_c,
-            "mean_offset_d_s": offset, "rms_about_offset_d_s": spread, "rms_phi_s": rms_p, "ee_profile": ee_profile, "fine_diameter": d_s}
+            "mean_offset_d_s": offset, "rms_about_offset_d_s": spread, "rms_phi_s": rms_p, "ee_profile": ee_profile,
+            "fine_diameter": d_s}
 
 
 #: seconds after the Shields control's last change of the water depth before the flow counts as settled:
@@ -144,15 +149,6 @@ def last_depth_change(ts: xr.Dataset) -> float:
     return float(times[changed[-1]]) if changed.size else 0.0
 
 
-def settled_flow_start(run_dir) -> float:
-    """When a run's flow is settled (s): :data:`SETTLING_AFTER_DEPTH_CHANGE` after the Shields control's last
-    change of the water depth, or :data:`bedload.rheology.segregation.FIT_START` without a change."""
-    from bedload.rheology.segregation import FIT_START
-
-    change = last_depth_change(load_timeseries(run_dir))
-    return change + SETTLING_AFTER_DEPTH_CHANGE if change > 0 else FIT_START
-
-
 #: a window's flow is at the run's measured conditions when its mean Shields number is within this fraction of
 #: the averaging phase's (the start-up's overshoot and the Shields control's first depths fall outside)
 STEADY_SHIELDS_TOLERANCE = 0.1
@@ -163,11 +159,15 @@ def law_points_of_run(run_dir, *, log_ratio: float = 1.25, level: float = 0.5, t
     """The segregation law's points of a mixture's run directory (issue 33, item 2):
     :func:`bedload.rheology.segregation.descent_law_points` on its ``timeseries.nc`` and its analysed
     profiles, on windows each ``log_ratio`` times longer than the one before, from ``t_start`` (s; default
-    the start of the fit, 1 s), plus each window's mean Shields number and whether it lies in the run's
-    averaging phase (``in_averaging``: the flow the time-averaged I(z) describes; before it, the run's
-    Shields control still moves its water depth). Attributes: the run's name, its size ratio d_l / d_s,
-    its fines' layers (in d_s), fine and large diameters (m), its averaging start (s) and its mean Shields
-    number over the averaging phase."""
+    the start of the fit, 1 s), plus each window's mean Shields number and three flags of the flow it saw:
+    ``in_averaging`` (the window lies in the averaging phase, whose time average is the I(z) used),
+    ``in_settled_flow`` (it starts :data:`SETTLING_AFTER_DEPTH_CHANGE` s or more after the Shields control's
+    last change of the water depth, :func:`last_depth_change`) and ``in_steady_flow`` (its mean Shields
+    number is within ``shields_tolerance`` of the averaging phase's: the flow of the measured I(z) to that
+    tolerance, which keeps the early descent of a run whose control moved the depth by a few per cent).
+    Attributes: the run's name, its size ratio d_l / d_s, its fines' layers (in d_s), fine and large
+    diameters (m), its averaging start and settled start (s), its mean Shields number over the averaging
+    phase and its Shields target."""
     from bedload.case import load_case
     from bedload.rheology.analysis import analyze_run
     from bedload.rheology.segregation import FIT_START, descent_law_points

@@ -24,7 +24,6 @@ step limit dt <= cfl dz / max S with cfl <= 1/2 (:func:`max_time_step`; the defa
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, replace
 from typing import Sequence
 
