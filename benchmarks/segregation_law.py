@@ -84,8 +84,9 @@ def public(fit):
     return {k: v for k, v in fit.items() if k != "A_samples"} if fit else None
 
 
-def analyse(run_dirs, log_ratio, phase, resamples, seed):
-    from bedload.rheology.segregation import fit_law_over_runs, log_descent, load_timeseries
+def analyse(run_dirs, log_ratio, phase, resamples, seed, velocity="centroid"):
+    from bedload.constants import GRAVITY
+    from bedload.rheology.segregation import fine_layer_lower_edge, fit_law_over_runs, log_descent, load_timeseries
     from bedload.rheology.segregation_runs import law_points_of_run
 
     points, rows = [], []
@@ -96,11 +97,14 @@ def analyse(run_dirs, log_ratio, phase, resamples, seed):
         ts = load_timeseries(run)
         fine = int(np.argmin(ts["class_diameter"].values))
         rate, rate_err = log_descent(ts["time"].values, ts["centroid"].values[:, fine])
+        edges = [fine_layer_lower_edge(ts["z"].values, row) for row in ts["phi_class"].values[:, fine, :]]
+        edge_rate, edge_err = log_descent(ts["profile_time"].values, np.asarray(edges))
         a = ds.attrs
+        w_star = ds["w_star"].values if velocity == "centroid" else ds["w_edge"].values / np.sqrt(GRAVITY * a["fine_diameter"])
         p = {"name": a["name"], "r": a["size_ratio"], "layers": a["fine_layers"], "shields": a["shields"],
              "target": a["shields_target"] if np.isfinite(a["shields_target"]) else round(a["shields"], 2), "I": ds["inertial_edge"].values[use],
-             "w": ds["w_star"].values[use], "t": ds["profile_time"].values[use],
-             "I_all": ds["inertial_edge"].values, "w_all": ds["w_star"].values, "used": use}
+             "w": w_star[use], "t": ds["profile_time"].values[use],
+             "I_all": ds["inertial_edge"].values, "w_all": w_star, "used": use}
         points.append(p)
         usable = int(np.sum((p["I"] > 0) & (p["w"] > 0)))
         rows.append({"name": a["name"], "size_ratio": a["size_ratio"], "fine_layers": a["fine_layers"],
@@ -108,10 +112,13 @@ def analyse(run_dirs, log_ratio, phase, resamples, seed):
                      "settled_from": a["settled_from"], "points": usable,
                      "windows": int(use.sum()), "I_edge_range": [float(np.nanmin(p["I"])), float(np.nanmax(p["I"]))]
                      if use.any() else None,
-                     "log_rate_d_s": rate / a["fine_diameter"], "log_rate_d_s_stderr": rate_err / a["fine_diameter"]})
+                     "log_rate_d_s": rate / a["fine_diameter"], "log_rate_d_s_stderr": rate_err / a["fine_diameter"],
+                     "edge_log_rate_d_s": edge_rate / a["fine_diameter"],
+                     "edge_log_rate_d_s_stderr": edge_err / a["fine_diameter"]})
     law = fit_law_over_runs([(p["I"], p["w"]) for p in points], resamples=resamples, seed=seed)
     n = law["n"]
-    result = {"log_ratio": log_ratio, "phase": phase, "resamples": resamples, "runs": rows, "law": law}
+    result = {"log_ratio": log_ratio, "phase": phase, "velocity": velocity, "resamples": resamples, "runs": rows,
+              "law": law}
     targets = sorted({p["target"] for p in points})
     by_theta = {f"{t:g}": group_fit(points, lambda p, t=t: p["target"] == t, n, resamples, seed) for t in targets}
     result["collapse_by_shields"] = {k: public(v) for k, v in by_theta.items()}
@@ -140,16 +147,19 @@ def analyse(run_dirs, log_ratio, phase, resamples, seed):
 
 def markdown(result) -> str:
     law = result["law"]
-    out = [f"Law w / sqrt(g d_s) = A I^n on {law['runs']} runs, {law['points']} windows ({result['phase']} phase, "
+    out = [f"Law w / sqrt(g d_s) = A I^n, w the descent velocity of the fines' {result['velocity']}"
+           f"{'' if result['velocity'] == 'centroid' else ' (the lower edge of the fine layer)'}, on {law['runs']} runs, {law['points']} windows ({result['phase']} phase, "
            f"windows x{result['log_ratio']:g}; 95 % intervals from {law['resamples']} bootstrap resamples over runs):",
            f"A = {law['A']:.4g} [{law['A_interval'][0]:.4g}, {law['A_interval'][1]:.4g}], "
            f"n = {law['n']:.3f} [{law['n_interval'][0]:.3f}, {law['n_interval'][1]:.3f}], "
            f"rms of ln w about the law {law['rms_ln_residual']:.3f}", "",
-           "| run | d_l/d_s | fine layers | theta | windows used | I at the edge | B (d_s per e-fold) |", "|---|---|---|---|---|---|---|"]
+           "| run | d_l/d_s | fine layers | theta | windows used | I at the edge | B of the centroid (d_s per e-fold) | B of the lower edge |",
+           "|---|---|---|---|---|---|---|---|"]
     for r in result["runs"]:
         rng = "-" if r["I_edge_range"] is None else f"{r['I_edge_range'][0]:.3g}-{r['I_edge_range'][1]:.3g}"
         out.append(f"| {r['name']} | {r['size_ratio']:.3g} | {r['fine_layers']:g} | {r['shields']:.4f} | "
-                   f"{r['points']} of {r['windows']} | {rng} | {r['log_rate_d_s']:.3f} ± {r['log_rate_d_s_stderr']:.3f} |")
+                   f"{r['points']} of {r['windows']} | {rng} | {r['log_rate_d_s']:.3f} ± {r['log_rate_d_s_stderr']:.3f} | "
+                   f"{r['edge_log_rate_d_s']:.3f} ± {r['edge_log_rate_d_s_stderr']:.3f} |")
 
     def a_cell(fit):
         return "-" if fit is None else f"{fit['A']:.4g} [{fit['A_interval'][0]:.4g}, {fit['A_interval'][1]:.4g}] ({fit['runs']} runs)"
@@ -225,6 +235,8 @@ def main(argv=None) -> int:
                         help="the windows that count: the steady flow's (default: the window's mean Shields "
                         "number within 10 %% of the averaging phase's), the settled flow's (2 s after the last "
                         "change of the water depth on), the averaging phase's, or all from 1 s")
+    parser.add_argument("--velocity", choices=("centroid", "edge"), default="centroid",
+                        help="the descent velocity: of the fines' centroid (default) or of the fine layer's lower edge")
     parser.add_argument("--resamples", type=int, default=2000, help="bootstrap resamples over runs (>= 100)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
@@ -234,7 +246,7 @@ def main(argv=None) -> int:
     if args.resamples < 100:
         parser.error(f"--resamples: must be >= 100 (got {args.resamples})")
     runs = run_directories(args.runs)
-    result, points = analyse(runs, args.log_ratio, args.phase, args.resamples, args.seed)
+    result, points = analyse(runs, args.log_ratio, args.phase, args.resamples, args.seed, args.velocity)
     write_report(markdown(result), result, args)
     if args.figure is not None:
         figure(result, points, args.figure)
