@@ -29,7 +29,7 @@ from bedload.constants import GRAVITY, ROUGH_BOTTOM_RELIEF, VON_KARMAN, tilted_g
 from bedload.errors import InputError
 from bedload.laws.drag import DragLaw, settling_velocity
 from bedload.laws.rheology import JOP_CLASSICAL, PAPER_BEDLOAD, Rheology
-from bedload.laws.segregation import LITERATURE_LAW, SegregationLaw
+from bedload.laws.segregation import MEASURED_LAW, SegregationLaw
 from bedload.laws.sizes import SizeDistribution, discretise_lognormal
 from bedload.laws.transport import shear_velocity, suspension_number
 from bedload.units import SI_UNIT, parse_quantity
@@ -310,13 +310,12 @@ class RheologySection(_Section):
 class SegregationSection(_Section):
     """Coefficients of the continuum segregation model (``bedload segregate``, docs/mixtures.md):
     S(I) = s0 sqrt(g d_s) I^n and D(I) = d0 d_s sqrt(g d_s) I^m, d_s the diameter of the fines. The defaults
-    are placeholders from the literature (bedload.laws.segregation.LITERATURE_LAW) until the law measured on
-    our grains replaces them."""
+    are the law calibrated on our grains at d_l/d_s = 1.5 (bedload.laws.segregation.MEASURED_LAW)."""
 
-    s0: float = Field(LITERATURE_LAW.s0, gt=0, le=100.0, description="segregation-rate prefactor S0 (-)")
-    n: float = Field(LITERATURE_LAW.n, ge=0, le=5.0, description="exponent n of I in the segregation rate (-)")
-    d0: float = Field(LITERATURE_LAW.d0, ge=0, le=100.0, description="diffusivity prefactor D0 (-)")
-    m: float = Field(LITERATURE_LAW.m, ge=0, le=5.0, description="exponent m of I in the diffusivity (-)")
+    s0: float = Field(MEASURED_LAW.s0, gt=0, le=100.0, description="segregation-rate prefactor S0 (-)")
+    n: float = Field(MEASURED_LAW.n, ge=0, le=5.0, description="exponent n of I in the segregation rate (-)")
+    d0: float = Field(MEASURED_LAW.d0, ge=0, le=100.0, description="diffusivity prefactor D0 (-)")
+    m: float = Field(MEASURED_LAW.m, ge=0, le=5.0, description="exponent m of I in the diffusivity (-)")
     duration: Time = Field(60.0, gt=0, le=1e7, description="simulated time of the model (s)")
     output_period: Time = Field(1.0, gt=0, le=1e5, description="time between the saved profiles (s)")
 

@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 from bedload.case import load_case
 from bedload.cli import app
 from bedload.errors import InputError
-from bedload.laws.segregation import (LITERATURE_LAW, SegregationLaw, segregation_diffusivity, segregation_rate,
+from bedload.laws.segregation import (LITERATURE_LAW, MEASURED_LAW, SegregationLaw, segregation_diffusivity, segregation_rate,
                                       travelling_wave, travelling_wave_speed)
 from bedload.rheology.segregation_runs import profile_from_analysis
 from bedload.twophase.segregation import (CentroidHistory, DrivingProfile, calibrate, centroid_rms, godunov_flux,
@@ -141,10 +141,10 @@ def test_time_step_limit_is_enforced():
 # --- the case, the driving profiles, the dataset ---------------------------------------------------------
 def test_case_table_defaults_and_errors():
     case = load_case(BIDISPERSE)
-    assert case.segregation is None and case.segregation_table.law() == LITERATURE_LAW
+    assert case.segregation is None and case.segregation_table.law() == MEASURED_LAW
     assert "[segregation]" not in case.to_toml()                   # a case without the table is unchanged
     custom = load_case(BIDISPERSE, **{"segregation.s0": 0.3, "segregation.n": 0.8})
-    assert custom.segregation_table.law() == SegregationLaw(0.3, 0.8, LITERATURE_LAW.d0, LITERATURE_LAW.m)
+    assert custom.segregation_table.law() == SegregationLaw(0.3, 0.8, MEASURED_LAW.d0, MEASURED_LAW.m)
     assert "[segregation]" in custom.to_toml()
     with pytest.raises(InputError) as info:
         load_case(BIDISPERSE, **{"segregation.n": 7})
@@ -178,7 +178,7 @@ def test_segregate_dataset_and_files(tmp_path):
     with xr.open_dataset(written["segregation"], engine="h5netcdf") as back:
         for name in ("phi_s", "centroid", "centroid_below_top", "inventory", "segregation_rate", "diffusivity"):
             assert back[name].attrs["units"] and back[name].attrs["long_name"]
-        assert back.attrs["datum"] == profile.datum and back.attrs["s0"] == LITERATURE_LAW.s0
+        assert back.attrs["datum"] == profile.datum and back.attrs["s0"] == MEASURED_LAW.s0
     assert written["figure"].stat().st_size > 10_000
     mixed = load_case(BIDISPERSE, **{"particles.arrangement": "mixed"})
     assert np.allclose(segregate(mixed, profile, duration=1.0)["phi_s"][0], f_s)
@@ -237,7 +237,7 @@ def test_calibration_recovers_the_coefficients_and_predicts_a_held_out_run():
     assert max(result["rms_d_s"]) < 0.01
     held_out = history(0.2)
     assert centroid_rms(held_out, law) / 0.004 < 0.01
-    assert centroid_rms(held_out, LITERATURE_LAW) / 0.004 > 0.1        # the defaults do not predict it
+    assert centroid_rms(held_out, LITERATURE_LAW) / 0.004 > 0.1        # the literature law does not predict it
     with_profiles = calibrate(train, profile_weight=1.0)["law"]
     assert with_profiles.d0 == pytest.approx(0.03, rel=0.05) and with_profiles.n == pytest.approx(0.8, rel=0.02)
     assert profile_rms(held_out, with_profiles) < 0.005 < 0.1 < profile_rms(held_out, LITERATURE_LAW)
