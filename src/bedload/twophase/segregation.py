@@ -420,9 +420,9 @@ def grain_centroid(column: dict, phi) -> np.ndarray:
 def history_column(history: CentroidHistory, law) -> dict:
     """:func:`model_column` of a history: from the case's initial fines, or from the history's measured
     ``initial_phi_s`` interpolated onto the model's cells (NaN, where the run had too little solid, as 0)."""
-    if history.initial_phi_s is None:
-        return model_column(history.case, history.profile, law)
     column = model_column(history.case, history.profile, law)
+    if history.initial_phi_s is None:
+        return column
     measured = np.nan_to_num(np.asarray(history.initial_phi_s, dtype=float))
     column["phi0"] = np.clip(np.interp(column["z"], np.asarray(history.profile_z, dtype=float), measured), 0.0, 1.0)
     return column
