@@ -9,7 +9,8 @@ Each argument is a mixture's run directory (``timeseries.nc`` and ``profiles.nc`
 campaign's archive). Per run, :func:`bedload.rheology.segregation_runs.law_points_of_run`: windows each
 ``--log-ratio`` times longer than the one before from 1 s on, in each the least-squares descent velocity of
 the fines' centroid w and the lower edge of the fine layer (half the peak of phi_fine), whose I_dry is read
-from the run's time-averaged profile. By default only the windows of the steady flow count (``--phase
+from the run's time-averaged profile (``--inertial window``: measured over the window itself, from the
+run's solid velocity over time, :func:`bedload.rheology.segregation_runs.window_inertial`). By default only the windows of the steady flow count (``--phase
 steady``: the window's mean Shields number within 10 % of the averaging phase's, the flow that profile
 describes to that tolerance); ``--phase settled``: from 2 s after the Shields control's last change of the
 water depth; ``--phase averaging``: the averaging phase's only; ``--phase all``: all from 1 s.
@@ -84,14 +85,14 @@ def public(fit):
     return {k: v for k, v in fit.items() if k != "A_samples"} if fit else None
 
 
-def analyse(run_dirs, log_ratio, phase, resamples, seed, velocity="centroid"):
+def analyse(run_dirs, log_ratio, phase, resamples, seed, velocity="centroid", inertial="average"):
     from bedload.constants import GRAVITY
     from bedload.rheology.segregation import fine_layer_lower_edge, fit_law_over_runs, log_descent, load_timeseries
     from bedload.rheology.segregation_runs import law_points_of_run
 
     points, rows = [], []
     for run in run_dirs:
-        ds = law_points_of_run(run, log_ratio=log_ratio)
+        ds = law_points_of_run(run, log_ratio=log_ratio, inertial=inertial)
         use = {"all": np.ones(ds.sizes["profile_time"], bool), "averaging": ds["in_averaging"].values,
                "settled": ds["in_settled_flow"].values, "steady": ds["in_steady_flow"].values}[phase]
         ts = load_timeseries(run)
@@ -117,7 +118,8 @@ def analyse(run_dirs, log_ratio, phase, resamples, seed, velocity="centroid"):
                      "edge_log_rate_d_s_stderr": edge_err / a["fine_diameter"]})
     law = fit_law_over_runs([(p["I"], p["w"]) for p in points], resamples=resamples, seed=seed)
     n = law["n"]
-    result = {"log_ratio": log_ratio, "phase": phase, "velocity": velocity, "resamples": resamples, "runs": rows,
+    result = {"log_ratio": log_ratio, "phase": phase, "velocity": velocity, "inertial": inertial,
+              "resamples": resamples, "runs": rows,
               "law": law}
     targets = sorted({p["target"] for p in points})
     by_theta = {f"{t:g}": group_fit(points, lambda p, t=t: p["target"] == t, n, resamples, seed) for t in targets}
@@ -149,7 +151,7 @@ def markdown(result) -> str:
     law = result["law"]
     out = [f"Law w / sqrt(g d_s) = A I^n, w the descent velocity of the fines' {result['velocity']}"
            f"{'' if result['velocity'] == 'centroid' else ' (the lower edge of the fine layer)'}, on {law['runs']} runs, {law['points']} windows ({result['phase']} phase, "
-           f"windows x{result['log_ratio']:g}; 95 % intervals from {law['resamples']} bootstrap resamples over runs):",
+           f"windows x{result['log_ratio']:g}; I_dry {'over each window' if result.get('inertial') == 'window' else 'of the time average'}; 95 % intervals from {law['resamples']} bootstrap resamples over runs):",
            f"A = {law['A']:.4g} [{law['A_interval'][0]:.4g}, {law['A_interval'][1]:.4g}], "
            f"n = {law['n']:.3f} [{law['n_interval'][0]:.3f}, {law['n_interval'][1]:.3f}], "
            f"rms of ln w about the law {law['rms_ln_residual']:.3f}", "",
@@ -237,6 +239,9 @@ def main(argv=None) -> int:
                         "change of the water depth on), the averaging phase's, or all from 1 s")
     parser.add_argument("--velocity", choices=("centroid", "edge"), default="centroid",
                         help="the descent velocity: of the fines' centroid (default) or of the fine layer's lower edge")
+    parser.add_argument("--inertial", choices=("average", "window"), default="average",
+                        help="I_dry at the edge from the run's time-averaged profile (default) or measured over "
+                        "each window (runs that recorded vx_p_window)")
     parser.add_argument("--resamples", type=int, default=2000, help="bootstrap resamples over runs (>= 100)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
@@ -246,7 +251,8 @@ def main(argv=None) -> int:
     if args.resamples < 100:
         parser.error(f"--resamples: must be >= 100 (got {args.resamples})")
     runs = run_directories(args.runs)
-    result, points = analyse(runs, args.log_ratio, args.phase, args.resamples, args.seed, args.velocity)
+    result, points = analyse(runs, args.log_ratio, args.phase, args.resamples, args.seed, args.velocity,
+                             args.inertial)
     write_report(markdown(result), result, args)
     if args.figure is not None:
         figure(result, points, args.figure)

@@ -7,7 +7,8 @@ measured I(z) and once by the Euler-Euler model's I(z) at the run's Shields numb
         --json docs/validation/segregation_predict.json --figure docs/validation/segregation_predict.png
 
 Each argument is a mixture's run directory or a directory of them (a campaign's archive). The runs whose
-names match a ``--holdout`` pattern (fnmatch) are held out; the law (S0, n, D0 with m = n) is calibrated by
+names match a ``--holdout`` pattern (fnmatch) are held out; the law (S0, n, D0 with m = n; ``--free-m``: m
+too) is calibrated by
 :func:`bedload.twophase.segregation.calibrate` on the others, of each size ratio apart (``--pooled``: on all
 of them at once), on their centroid histories plus ``--profile-weight`` times their phi_s profiles, each
 from the start of its steady flow (the first window whose Shields number is within 10 % of the averaging
@@ -57,7 +58,7 @@ def steady_start(points) -> float:
     return float(steady[0])
 
 
-def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D_S):
+def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D_S, free_m=False):
     from bedload.rheology.segregation_runs import compare_with_run, history_from_run, law_points_of_run
     from bedload.twophase.segregation import calibrate
 
@@ -77,10 +78,10 @@ def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D
         for r in train:
             groups.setdefault(f"{size_ratio(histories[r].case):.3g}", []).append(r)
     laws = {}
-    result = {"holdout": holdout, "profile_weight": profile_weight, "pooled": pooled, "calibration": {},
+    result = {"holdout": holdout, "profile_weight": profile_weight, "pooled": pooled, "free_m": free_m, "calibration": {},
               "predictions": {}}
     for key, runs in groups.items():
-        fit = calibrate([histories[r] for r in runs], profile_weight=profile_weight)
+        fit = calibrate([histories[r] for r in runs], profile_weight=profile_weight, tie_m_to_n=not free_m)
         laws[key] = fit["law"]
         result["calibration"][key] = {"runs": [r.name for r in runs], "law": law_dict(fit["law"]),
                                       "rms_centroid_d_s": dict(zip([r.name for r in runs], fit["rms_d_s"])),
@@ -104,12 +105,13 @@ def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D
 
 def markdown(result) -> str:
     out = [f"Calibrated ({'all sizes together' if result['pooled'] else 'per size ratio'}, profile weight "
-           f"{result['profile_weight']:g}), held out {', '.join(result['holdout'])}:", "",
-           "| law | calibrated on | S0 | n = m | D0 | centroid RMS on its own runs (d_s) |", "|---|---|---|---|---|---|"]
+           f"{result['profile_weight']:g}, {'m fitted apart from n' if result.get('free_m') else 'm = n'}), held out {', '.join(result['holdout'])}:", "",
+           "| law | calibrated on | S0 | n | m | D0 | centroid RMS on its own runs (d_s) |", "|---|---|---|---|---|---|---|"]
     for key, c in result["calibration"].items():
         law = c["law"]
         rms = ", ".join(f"{v:.3f}" for v in c["rms_centroid_d_s"].values())
-        out.append(f"| d_l/d_s {key} | {', '.join(c['runs'])} | {law['s0']:.4g} | {law['n']:.3f} | {law['d0']:.4g} | {rms} |")
+        out.append(f"| d_l/d_s {key} | {', '.join(c['runs'])} | {law['s0']:.4g} | {law['n']:.3f} | {law['m']:.3f} | "
+                   f"{law['d0']:.4g} | {rms} |")
     out += ["", "Centroid: RMS of the model's minus the grains' (its mean offset; the RMS about it), in d_s.", "",
             "| held-out run | theta | from (s) | centroid, own I(z) | centroid, EE I(z) | phi_s RMS, own | phi_s RMS, EE |",
             "|---|---|---|---|---|---|---|"]
@@ -165,11 +167,14 @@ def main(argv=None) -> int:
     parser.add_argument("--holdout", nargs="+", default=["*_t0.2"], help="fnmatch patterns of the held-out runs' names")
     parser.add_argument("--profile-weight", type=float, default=1.0, help="weight of the phi_s profiles in the calibration (>= 0)")
     parser.add_argument("--pooled", action="store_true", help="one law for all size ratios")
+    parser.add_argument("--free-m", action="store_true",
+                        help="fit the diffusivity's exponent m apart from the flux's n (default: m = n)")
     args = parser.parse_args(argv)
     check_report_outputs(parser, args)
     if not (args.profile_weight >= 0 and math.isfinite(args.profile_weight)):
         parser.error(f"--profile-weight: must be finite and >= 0 (got {args.profile_weight})")
-    result, comparisons = analyse(run_directories(args.runs), args.holdout, args.profile_weight, args.pooled)
+    result, comparisons = analyse(run_directories(args.runs), args.holdout, args.profile_weight, args.pooled,
+                                  free_m=args.free_m)
     write_report(markdown(result), result, args)
     if args.figure is not None:
         figure(comparisons, args.figure)

@@ -202,6 +202,15 @@ def test_segregation_model_and_law_points_from_a_run(mixed_run):
     assert list(run_points["in_averaging"].values) == [a >= start for a in (0.05, 0.1, 0.2)]
     assert np.isfinite(run_points["shields"]).all() and run_points.attrs["shields"] > 0
     assert run_points.attrs["settled_from"] == 0.0 and run_points["in_settled_flow"].values.all()   # no control
+    # the solid velocity over time, and I_dry at the edge from each window's own profile
+    vx = xr.load_dataset(out / "timeseries.nc")["vx_p_window"]
+    assert vx.dims == ("profile_time", "z") and vx.attrs["units"] == "m/s"
+    bed = (vx["z"] > sim.case.rough_bottom_top + sim.case.d) & (vx["z"] < sim.case.bed_top - sim.case.d)
+    assert np.isfinite(vx.where(bed, 0.0)).all()
+    windowed = law_points_of_run(out, log_ratio=2.0, t_start=0.05, inertial="window")
+    assert np.isfinite(windowed["inertial_edge"]).any() and windowed.attrs["inertial"] == "window"
+    with pytest.raises(InputError, match="inertial"):
+        law_points_of_run(out, inertial="instant")
     # the run as a measured history for the calibration (issue 33, item 4)
     from bedload.laws.segregation import LITERATURE_LAW
     from bedload.rheology.segregation_runs import history_from_run
@@ -241,7 +250,10 @@ def test_mixture_resume_is_bit_for_bit(tmp_path):
     resumed.run(until=0.25)
     a, b = load_state(tmp_path / "a/checkpoint.npz"), load_state(tmp_path / "b/checkpoint.npz")
     assert any(k.startswith("ops/SizeClassSeries/") for k in a)
-    assert [k for k in a if k != "clock/wall_time" and not np.array_equal(a[k], b[k])] == []
+    def same(x, y):            # NaN where the velocity has no grain to average: equal to itself here
+        return np.array_equal(x, y, equal_nan=np.asarray(x).dtype.kind == "f")
+
+    assert [k for k in a if k != "clock/wall_time" and not same(a[k], b[k])] == []
 
 
 def test_the_euler_euler_model_refuses_a_mixture():

@@ -145,3 +145,74 @@ def test_last_depth_change_of_the_shields_control():
     assert last_depth_change(series([3, 5, 8, 9], [4.0, 4.3, 4.1, 4.1])) == 5.0
     assert last_depth_change(series([3, 4], [4.0, 4.0])) == 0.0          # held from the start: no change
     assert last_depth_change(xr.Dataset()) == 0.0                        # no control at all
+
+
+def _moving_bed(c0=40.0, growth=0.5):
+    """A bed of phi = 0.6 (0.4 of 6 mm, 0.2 of 4 mm) up to Z_TOP, its solid velocity c(t) (z - Z0)^2 above
+    Z0 (zero below) with c(t) = c0 (1 + growth t) on each 0.5 s window: the least-squares line of a parabola over
+    a symmetric window has the parabola's slope, so I_dry is known in closed form."""
+    from types import SimpleNamespace
+
+    dz = 0.0002
+    z = np.arange(0.5 * dz, 0.08, dz)
+    t_profile = np.arange(0.5, 10.01, 0.5)
+    solid = z < Z_TOP
+    phi_k = np.stack([0.4 * solid, 0.2 * solid])
+    c = c0 * (1.0 + growth * t_profile)
+    vx = c[:, None] * np.clip(z - Z0, 0.0, None) ** 2
+    vx = np.where(solid, vx, np.nan)
+    ts = xr.Dataset({"phi_class": (("profile_time", "size_class", "z"), np.repeat(phi_k[None], t_profile.size, 0)),
+                     "vx_p_window": (("profile_time", "z"), vx)},
+                    coords={"profile_time": t_profile, "z": z, "class_diameter": ("size_class", [0.006, 0.004])})
+    case = SimpleNamespace(particles=SimpleNamespace(density=2500.0), fluid=SimpleNamespace(density=1000.0),
+                           channel=SimpleNamespace(slope=0.1), rough_bottom_top=0.01, d=0.006)
+    return ts, case, c
+
+
+Z0, Z_TOP = 0.02, 0.06
+
+
+def test_inertial_number_over_a_window_against_its_closed_form():
+    """window_inertial: gamma = 2 c (z - Z0) of the window's mean velocity, P_p the buoyant weight above,
+    d the local mean diameter; NaN outside the bed, in a window with no profile and for a run without it."""
+    from bedload.rheology.analysis import buoyant_weight_pressure
+    from bedload.rheology.segregation_runs import window_inertial
+
+    ts, case, c = _moving_bed()
+    inertial = window_inertial(ts, case, shear_window=1.0 / 3.0)
+    z, i_dry = inertial(2.9, 5.1)                        # the windows ending at 3, 3.5, ..., 5 s
+    mean_c = c[(ts["profile_time"].values >= 2.9) & (ts["profile_time"].values <= 5.1)].mean()
+    d_bar = (0.4 * 0.006 + 0.2 * 0.004) / 0.6
+    pressure = 1500.0 * 9.81 * math.cos(0.1) * 0.6 * np.clip(Z_TOP - z, 1e-9, None)
+    expected = 2.0 * mean_c * (z - Z0) * d_bar * np.sqrt(2500.0 / pressure)
+    inside = (z > Z0 + 0.002) & (z < Z_TOP - 0.002)      # the shear window (2 mm) whole, on one side of Z0
+    assert np.allclose(i_dry[inside], expected[inside], rtol=1e-9)
+    assert np.isnan(i_dry[z < case.rough_bottom_top]).all() and np.isnan(i_dry[z > Z_TOP]).all()
+    assert np.allclose(buoyant_weight_pressure(z, 0.6 * (z < Z_TOP), 0.0002, 0.08, 2500.0, 1000.0, 0.1)[z < Z_TOP],
+                       pressure[z < Z_TOP], rtol=1e-9)
+    # a later window sees the faster bed; one with no window of phi_class inside is NaN
+    assert inertial(8.9, 10.1)[1][inside] == pytest.approx(i_dry[inside] * c[-3:].mean() / mean_c, rel=1e-9)
+    assert np.isnan(inertial(3.1, 3.4)[1]).all()
+    with pytest.raises(InputError, match="vx_p_window"):
+        window_inertial(ts.drop_vars("vx_p_window"), case)
+
+
+def test_law_points_take_the_inertial_number_over_their_own_windows():
+    """descent_law_points(inertial_over=...): I_dry at the edge of each window from that window's I(z)."""
+    from bedload.rheology.segregation_runs import window_inertial
+
+    ts, case, c = _moving_bed()
+    edge = 0.04
+    fine = np.where((ts["z"].values >= edge) & (ts["z"].values < Z_TOP), 0.6, 0.0)
+    ts["phi_class"] = (("profile_time", "size_class", "z"),
+                       np.repeat(np.stack([0.6 * (ts["z"].values < Z_TOP) - fine, fine])[None], ts.sizes["profile_time"], 0))
+    ts["centroid"] = (("time", "size_class"), np.column_stack([np.full(1000, 0.02), np.full(1000, 0.05)]))
+    ts = ts.assign_coords(time=np.arange(0.01, 10.001, 0.01))
+    inertial = window_inertial(ts, case)
+    points = descent_law_points(ts, None, log_ratio=2.0, t_start=1.0, inertial_over=inertial)
+    assert points.attrs["inertial"] == "window"
+    for a, b, edge_k, i_k in zip(points["window_start"].values, points["window_end"].values,
+                                 points["lower_edge"].values, points["inertial_edge"].values):
+        z, i_dry = inertial(a, b)
+        assert i_k == pytest.approx(np.interp(edge_k, z[np.isfinite(i_dry)], i_dry[np.isfinite(i_dry)]), rel=1e-12)
+    assert np.all(np.diff(points["inertial_edge"].values) > 0)      # the bed speeds up: I grows window by window

@@ -31,7 +31,9 @@ class SizeClassSeries(Operation):
     from the grains of the last coupling: each class's centroid (mean centre height of its mobile grains, m)
     and transport rate Qs_k (m^2/s, :func:`bedload.coarse.class_transport`), and its partial volume fraction
     phi_k(z) averaged over windows of ``output.class_profile_period`` (s) on slices from 0 to the nominal bed
-    top + 5 d (fixed when a Shields target moves the free surface), for the per-class profiles over time."""
+    top + 5 d (fixed when a Shields target moves the free surface), for the per-class profiles over time, and
+    on the same windows the solid's streamwise velocity <v_x>^s(z) = <sum_k phi_k v_x>_t / <sum_k phi_k>_t,
+    from which the inertial number is measured over time (:func:`bedload.rheology.segregation.inertial_history`)."""
 
     trigger = Periodic(1)
     MARGIN = 5.0          # slices above the nominal bed top, in d
@@ -49,7 +51,9 @@ class SizeClassSeries(Operation):
         self.centroid: list[np.ndarray] = []      # (K,) per fluid period
         self.profile_time: list[float] = []       # end of each window (s)
         self.phi: list[np.ndarray] = []           # (K, n) window means
+        self.vx: list[np.ndarray] = []            # (n,) window means of <v_x>^s (NaN in empty slices)
         self._sum = np.zeros((self.n_classes, self.grid.n))
+        self._momentum = np.zeros(self.grid.n)    # sum over the window of sum_k phi_k v_x
         self._count = 0
 
     def state(self):
@@ -58,7 +62,9 @@ class SizeClassSeries(Operation):
                 "centroid": np.array(self.centroid, dtype=float).reshape(-1, k),
                 "profile_time": np.array(self.profile_time, dtype=float),
                 "phi": np.array(self.phi, dtype=float).reshape(-1, k, n),
-                "window_sum": self._sum.copy(), "window_count": np.array(self._count)}
+                "vx": np.array(self.vx, dtype=float).reshape(-1, n),
+                "window_sum": self._sum.copy(), "window_momentum": self._momentum.copy(),
+                "window_count": np.array(self._count)}
 
     def restore(self, state):
         self.qs = [row.copy() for row in np.asarray(state["qs"], dtype=float)]
@@ -67,6 +73,11 @@ class SizeClassSeries(Operation):
         self.phi = [row.copy() for row in np.asarray(state["phi"], dtype=float)]
         self._sum = np.array(state["window_sum"], dtype=float)
         self._count = int(state["window_count"])
+        # checkpoints written before the velocity was recorded: its windows so far are unknown (NaN)
+        self.vx = [row.copy() for row in np.asarray(state.get("vx", np.full((len(self.phi), self.grid.n), np.nan)),
+                                                     dtype=float)]
+        self._momentum = (np.array(state["window_momentum"], dtype=float) if "window_momentum" in state
+                          else np.full(self.grid.n, np.nan))
 
     def act(self, sim):
         from bedload.coarse import class_centroids, class_profiles, class_transport
@@ -77,13 +88,18 @@ class SizeClassSeries(Operation):
         k = self.n_classes
         self.qs.append(class_transport(sim.grid, pos[:, 2], radii, vel[:, 0], classes, k))
         self.centroid.append(class_centroids(pos[:, 2], classes, k))
-        phi, _ = class_profiles(self.grid, pos[:, 2], radii, vel, classes, k)
+        phi, momentum = class_profiles(self.grid, pos[:, 2], radii, vel, classes, k)
         self._sum += phi
+        self._momentum += momentum[..., 0].sum(axis=0)
         self._count += 1
         if self._count == self.window:
             self.phi.append(self._sum / self._count)
+            solid = self._sum.sum(axis=0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                self.vx.append(np.where(solid > 0, self._momentum / solid, np.nan))
             self.profile_time.append(sim.time)
             self._sum = np.zeros_like(self._sum)
+            self._momentum = np.zeros_like(self._momentum)
             self._count = 0
 
 

@@ -56,6 +56,8 @@ CLASS_SERIES_ATTRS = {
     "qs_class": PROFILE_ATTRS["qs_class"],
     "qs_star_class": PROFILE_ATTRS["qs_star_class"],
     "phi_class": ("1", "partial solid volume fraction of each class, mean over the window ending at profile_time"),
+    "vx_p_window": ("m/s", "solid streamwise velocity <v_x>^s = <sum_k phi_k v_x>_t / <sum_k phi_k>_t over the "
+                    "window ending at profile_time (NaN in empty slices)"),
 }
 
 
@@ -217,8 +219,8 @@ def timeseries_dataset(sim) -> xr.Dataset:
 
 def class_series(sim, time: np.ndarray, shields: np.ndarray):
     """The segregation series of a mixture from its :class:`~bedload.coupling.operations.SizeClassSeries`
-    (None for one size class): centroid, qs_class, qs_star_class on (time, size_class) and phi_class on
-    (profile_time, size_class, z), with their coordinates."""
+    (None for one size class): centroid, qs_class, qs_star_class on (time, size_class), phi_class on
+    (profile_time, size_class, z) and vx_p_window on (profile_time, z), with their coordinates."""
     from bedload.coupling.operations import SizeClassSeries
 
     op = next((o for o in sim.operations if isinstance(o, SizeClassSeries)), None)
@@ -242,7 +244,9 @@ def class_series(sim, time: np.ndarray, shields: np.ndarray):
             "qs_class": var(("time", "size_class"), qs, "qs_class"),
             "qs_star_class": var(("time", "size_class"), star, "qs_star_class"),
             "phi_class": var(("profile_time", "size_class", "z"),
-                             np.array(op.phi, dtype=float).reshape(-1, k, op.grid.n), "phi_class")}
+                             np.array(op.phi, dtype=float).reshape(-1, k, op.grid.n), "phi_class"),
+            "vx_p_window": var(("profile_time", "z"), np.array(op.vx, dtype=float).reshape(-1, op.grid.n),
+                               "vx_p_window")}
     coords = class_coords(sim.case)
     coords["profile_time"] = ("profile_time", np.array(op.profile_time, dtype=float),
                               {"units": "s", "long_name": "end of the window of phi_class "

@@ -131,13 +131,16 @@ def log_windows(t_start: float, t_end: float, ratio: float) -> tuple[np.ndarray,
 
 
 def descent_law_points(ts: xr.Dataset, analysis: xr.Dataset, *, window: float = 2.0, level: float = 0.5,
-                       t_start: float = FIT_START, log_ratio: float | None = None) -> xr.Dataset:
+                       t_start: float = FIT_START, log_ratio: float | None = None,
+                       inertial_over=None) -> xr.Dataset:
     """The segregation law's points of a mixture's ``timeseries.nc`` (``ts``) from ``t_start`` (s) on: the
     lower edge of the fine layer (:func:`fine_layer_lower_edge`), the descent velocity of the fines' centroid
-    and of the edge, and the inertial number I_dry at the edge, read from the run's analysis (``analysis``,
-    :func:`bedload.rheology.analysis.analyze_run`): the run's time-averaged I_dry(z), the only I profile a
-    run keeps, so I at the edge changes with the edge's height only. The fines are the smallest class;
-    w_star = w / sqrt(g d_s); z above the domain bottom.
+    and of the edge, and the inertial number I_dry at the edge. By default I_dry is read from the run's
+    analysis (``analysis``, :func:`bedload.rheology.analysis.analyze_run`): the run's time-averaged I_dry(z),
+    so I at the edge changes with the edge's height only. ``inertial_over``, a function (t0, t1) -> (z,
+    I_dry(z)) over the window from t0 to t1 (s) (:func:`bedload.rheology.segregation_runs.window_inertial`),
+    measures it over each point's own window instead. The fines are the smallest class; w_star = w / sqrt(g
+    d_s); z above the domain bottom.
 
     By default one point per window of ``phi_class``, the velocities the slopes over ``window`` s around it
     (:func:`sliding_descent_velocity`: overlapping, so neighbouring points are correlated). With
@@ -167,10 +170,19 @@ def descent_law_points(ts: xr.Dataset, analysis: xr.Dataset, *, window: float = 
         edge = np.array([np.nanmean(edges_all[m]) if np.isfinite(edges_all[m]).any() else np.nan for m in inside])
         w_edge = descent_velocity_between(profile_times, edges_all, low, high)
     w_centroid = descent_velocity_between(t_all, z_c, low, high)
-    za = analysis["z"].values.astype(float)
-    i_dry = analysis["I_dry"].values.astype(float)
-    ok = np.isfinite(i_dry)
-    inertial = np.interp(edge, za[ok], i_dry[ok], left=np.nan, right=np.nan) if ok.any() else np.full(edge.size, np.nan)
+    def at_edge(za, i_dry, height):
+        ok = np.isfinite(i_dry)
+        return float(np.interp(height, za[ok], i_dry[ok], left=np.nan, right=np.nan)) if ok.any() else np.nan
+
+    if inertial_over is None:
+        za = analysis["z"].values.astype(float)
+        i_dry = analysis["I_dry"].values.astype(float)
+        inertial = np.array([at_edge(za, i_dry, e) for e in edge])
+        inertial_name = "I_dry of the run's time-averaged profile at the lower edge"
+    else:
+        inertial = np.array([at_edge(*inertial_over(a, b), e) if np.isfinite(e) else np.nan
+                             for a, b, e in zip(low, high, edge)])
+        inertial_name = "I_dry at the lower edge, measured over the point's window"
     scale = math.sqrt(GRAVITY * d_s)
 
     def var(values, units, long_name):
@@ -182,14 +194,14 @@ def descent_law_points(ts: xr.Dataset, analysis: xr.Dataset, *, window: float = 
          "centroid": var(np.interp(times, t_all, z_c), "m", "centroid of the fines above the domain bottom"),
          "w_centroid": var(w_centroid, "m/s", "descent velocity of the fines' centroid over the window"),
          "w_edge": var(w_edge, "m/s", "descent velocity of the fine layer's lower edge over the window"),
-         "inertial_edge": var(inertial, "1", "I_dry of the run's time-averaged profile at the lower edge"),
+         "inertial_edge": var(inertial, "1", inertial_name),
          "w_star": var(w_centroid / scale, "1", "w_centroid / sqrt(g d_s)"),
          "window_start": var(low, "s", "start of the point's window"),
          "window_end": var(high, "s", "end of the point's window")},
         coords={"profile_time": ("profile_time", times, {"units": "s", "long_name": "time of the point"})},
         attrs={"fine_diameter": d_s, "window": window if log_ratio is None else float("nan"),
                "log_ratio": float("nan") if log_ratio is None else float(log_ratio), "level": level,
-               "fit_start": t_start})
+               "fit_start": t_start, "inertial": "time average" if inertial_over is None else "window"})
 
 
 def _usable(inertial, w_star):

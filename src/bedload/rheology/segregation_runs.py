@@ -22,6 +22,7 @@ if TYPE_CHECKING:
     from bedload.twophase.segregation import CentroidHistory
 
 __all__ = ["profile_from_analysis", "history_from_run", "compare_with_run", "law_points_of_run", "last_depth_change",
+           "window_inertial",
            "SETTLING_AFTER_DEPTH_CHANGE", "STEADY_SHIELDS_TOLERANCE"]
 
 
@@ -149,13 +150,67 @@ def last_depth_change(ts: xr.Dataset) -> float:
     return float(times[changed[-1]]) if changed.size else 0.0
 
 
+def window_inertial(ts: xr.Dataset, case, *, shear_window: float | None = None, phi_min: float | None = None):
+    """I_dry(z) of a mixture's run over any window of its time series: a function (t0, t1) -> (z, I_dry) on
+    the slices of ``phi_class`` (z above the domain bottom), from its windows of ``phi_class`` and
+    ``vx_p_window`` that end within [t0, t1] s (the windows :func:`bedload.rheology.segregation.
+    descent_law_points` takes the fine layer's edge from): the solid velocity averaged over them with the
+    solid fraction as weight, its shear rate (:func:`bedload.rheology.analysis.shear_rate_profile` over
+    ``shear_window`` d, default the analysis'), the local mean diameter of the mean phi_k, and the pressure of
+    the solid's buoyant weight above (:func:`bedload.rheology.analysis.buoyant_weight_pressure`). NaN where
+    phi < ``phi_min`` (default the analysis'), below the rough bottom's top or in a window with no profile.
+    The time-averaged analysis measures P_p as -sigma_zz; the weight is within 3 % of it in the bed (10 % at
+    its surface), so this I_dry is within 1.5 % (5 %) of the analysis' over the same time."""
+    from bedload.laws import dimensionless as dl
+    from bedload.laws.sizes import mean_diameter
+    from bedload.rheology.analysis import PHI_MIN, SHEAR_WINDOW, buoyant_weight_pressure, shear_rate_profile
+
+    if "vx_p_window" not in ts or "phi_class" not in ts:
+        raise InputError("timeseries.nc holds no vx_p_window: the run was made before the solid velocity was "
+                         "recorded over time; rerun it to measure I_dry over time")
+    shear_window = SHEAR_WINDOW if shear_window is None else shear_window
+    phi_min = PHI_MIN if phi_min is None else phi_min
+    z = ts["z"].values.astype(float)
+    dz = float(np.median(np.diff(z)))
+    top = float(z[-1] + 0.5 * dz)
+    profile_times = ts["profile_time"].values.astype(float)
+    phi_k = ts["phi_class"].values.astype(float)                  # (T, K, n)
+    vx = ts["vx_p_window"].values.astype(float)                   # (T, n)
+    diameters = ts["class_diameter"].values.astype(float)
+    rho_p, rho_f, slope = case.particles.density, case.fluid.density, case.channel.slope
+    bottom = case.rough_bottom_top
+
+    def inertial(t0: float, t1: float):
+        inside = (profile_times >= t0) & (profile_times <= t1)
+        if not inside.any():
+            return z, np.full(z.size, np.nan)
+        phi_rows = phi_k[inside].sum(axis=1)                        # (W, n)
+        weight = phi_rows.sum(axis=0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            v = np.where(weight > 0, (phi_rows * np.nan_to_num(vx[inside])).sum(axis=0) / weight, np.nan)
+        mean_k = phi_k[inside].mean(axis=0)                         # (K, n)
+        phi = mean_k.sum(axis=0)
+        gamma, _ = shear_rate_profile(z, v, window=shear_window * case.d)
+        p = buoyant_weight_pressure(z, phi, dz, top, rho_p, rho_f, slope)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            i_dry = dl.inertial_dry(gamma, mean_diameter(mean_k, diameters), rho_p, p)
+        valid = (phi >= phi_min) & (p > 0) & (z >= bottom) & np.isfinite(i_dry)
+        return z, np.where(valid, i_dry, np.nan)
+
+    return inertial
+
+
+#: where the law's I_dry at the fine layer's edge comes from (:func:`law_points_of_run`)
+INERTIAL_SOURCES = ("average", "window")
+
 #: a window's flow is at the run's measured conditions when its mean Shields number is within this fraction of
 #: the averaging phase's (the start-up's overshoot and the Shields control's first depths fall outside)
 STEADY_SHIELDS_TOLERANCE = 0.1
 
 
 def law_points_of_run(run_dir, *, log_ratio: float = 1.25, level: float = 0.5, t_start: float | None = None,
-                      name: str | None = None, shields_tolerance: float = STEADY_SHIELDS_TOLERANCE) -> xr.Dataset:
+                      name: str | None = None, shields_tolerance: float = STEADY_SHIELDS_TOLERANCE,
+                      inertial: str = "average") -> xr.Dataset:
     """The segregation law's points of a mixture's run directory (issue 33, item 2):
     :func:`bedload.rheology.segregation.descent_law_points` on its ``timeseries.nc`` and its analysed
     profiles, on windows each ``log_ratio`` times longer than the one before, from ``t_start`` (s; default
@@ -167,7 +222,9 @@ def law_points_of_run(run_dir, *, log_ratio: float = 1.25, level: float = 0.5, t
     tolerance, which keeps the early descent of a run whose control moved the depth by a few per cent).
     Attributes: the run's name, its size ratio d_l / d_s, its fines' layers (in d_s), fine and large
     diameters (m), its averaging start and settled start (s), its mean Shields number over the averaging
-    phase and its Shields target."""
+    phase and its Shields target. ``inertial``: where I_dry at the edge comes from, ``"average"`` (the run's
+    time-averaged analysis) or ``"window"`` (measured over each point's own window, :func:`window_inertial`;
+    runs that recorded ``vx_p_window``)."""
     from bedload.case import load_case
     from bedload.rheology.analysis import analyze_run
     from bedload.rheology.segregation import FIT_START, descent_law_points
@@ -175,8 +232,11 @@ def law_points_of_run(run_dir, *, log_ratio: float = 1.25, level: float = 0.5, t
     analysis = analyze_run(run_dir)
     case = load_case(tomllib.loads(analysis.attrs["case"]))
     ts = load_timeseries(run_dir)
+    if inertial not in INERTIAL_SOURCES:
+        raise InputError(f"inertial must be one of {', '.join(INERTIAL_SOURCES)}, got {inertial!r}")
+    over = window_inertial(ts, case) if inertial == "window" else None
     points = descent_law_points(ts, analysis, level=level, t_start=FIT_START if t_start is None else t_start,
-                                log_ratio=log_ratio)
+                                log_ratio=log_ratio, inertial_over=over)
     classes = case.particles.classes
     if not classes or len(classes) < 2:
         raise InputError(f"run {str(run_dir)!r} is not a mixture (one size class)")
