@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from yade_common import run_yade_script, write_summary
+from bedload.rheology.segregation import log_descent
 
 EXAMPLE = Path("/usr/share/doc/yade/examples/FluidCouplingVANS1D/twoWayCoupling/biDisperse/"
                "biDisperseSedimentTransportExample_1DRANSCoupling.py")
@@ -135,17 +136,6 @@ def patched_example(source: str, cell: float, end_time: float, period: float, ou
     return text + "\nO.run()\nO.wait()\n"
 
 
-def log_rate(t, z, t_start):
-    """B and its standard error (m) of z = a - B ln t over t >= t_start (least squares)."""
-    use = (t >= t_start) & (t > 0) & np.isfinite(z)
-    if use.sum() < 3:
-        return float("nan"), float("nan")
-    x = np.log(t[use]) - np.log(t[use]).mean()
-    slope = float(np.sum(x * z[use]) / np.sum(x * x))
-    residual = z[use] - z[use].mean() - slope * x
-    return -slope, float(np.sqrt(np.sum(residual**2) / (use.sum() - 2) / np.sum(x * x)))
-
-
 def centroids(profile: np.ndarray, dz: float) -> tuple[float, float]:
     """The volume centroids (m above YADE's zRef) of the two classes from their phi profiles."""
     phi1, phi2, z = profile[0], profile[1], profile[4] * D_LARGE + 0.5 * dz
@@ -163,7 +153,7 @@ def compare(run_dir: Path, window: tuple[float, float], fit_start: float) -> dic
     sel = t >= window[0]
     small = int(np.argmin(ts["class_diameter"].values))
     z = ts["centroid"].values[keep]
-    rate, err = log_rate(t, z[:, small], fit_start)
+    rate, err = log_descent(t, z[:, small], fit_start)
     return {"run": str(run_dir), "shields": float(ts["shields"].values[keep][sel].mean()),
             "qs_star": float(ts["qs_star"].values[keep][sel].mean()),
             "centroid_small_start_m": float(z[0, small]), "centroid_small_end_m": float(z[-1, small]),
@@ -307,7 +297,7 @@ def main(argv=None) -> int:
     dz = float(profiles[0, 4, 1] - profiles[0, 4, 0]) * D_LARGE
     z = np.array([centroids(p, dz) for p in profiles])
     sel = flow >= args.average_from
-    rate, err = log_rate(flow, z[:, 1], args.fit_start)
+    rate, err = log_descent(flow, z[:, 1], args.fit_start)
     summary = {"example": str(EXAMPLE), "start": args.start, "settled_drag": args.settled_drag, "cell_d": args.cell, "end_time_s": args.end, "fluid_on_s": t0,
                "window_s": [args.average_from, float(flow[-1])],
                "shields_mixture_diameter": float(theta_mix[sel].mean()),
