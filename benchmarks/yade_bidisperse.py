@@ -165,17 +165,22 @@ def compare(run_dir: Path, window: tuple[float, float], fit_start: float) -> dic
             "log_rate_m": rate, "log_rate_stderr_m": err, "end_s": float(t[-1])}
 
 
-def compare_rates(ours: list[dict], yade_rate: float, yade_stderr: float) -> dict:
+def compare_rates(ours: list[dict], yade_rate: float, yade_stderr: float, sd: tuple[float, int] | None = None) -> dict:
     """B of our runs against YADE's: our mean and, with replicas, their standard deviation s (the run-to-run
     error of one run's B, which the fit's own stderr, blind to the correlation of successive centroids,
     underestimates), the error of our mean s / sqrt(N), and YADE's one run given the same s (the same cell,
     grains and flow: its run-to-run error is ours); the difference in units of the combined error
-    sqrt(s^2 / N + s^2). With one run of ours, the fits' stderrs stand in for s (a lower bound)."""
+    sqrt(s^2 / N + s^2). ``sd`` = (s, replicas) gives s from other replicas (the --compare runs' for the
+    --matched ones). With one run of ours and no ``sd``, the fits' stderrs stand in for s (a lower bound)."""
     rates = np.array([o["log_rate_m"] for o in ours])
     shields = np.array([o["shields"] for o in ours])
     qs = np.array([o["qs_star"] for o in ours])
     n = rates.size
-    if n > 1:
+    if sd is not None:
+        s = float(sd[0])
+        combined = math.sqrt(s * s / n + s * s)
+        basis = f"the spread of the {sd[1]} --compare replicas (sd of one run's B), applied to both codes"
+    elif n > 1:
         s = float(rates.std(ddof=1))
         combined = math.sqrt(s * s / n + s * s)
         basis = f"the spread of our {n} replicas (sd of one run's B), applied to both codes"
@@ -184,7 +189,7 @@ def compare_rates(ours: list[dict], yade_rate: float, yade_stderr: float) -> dic
         combined = math.hypot(s, yade_stderr)
         basis = "the least-squares stderrs of the two fits (lower bounds: successive centroids are correlated)"
     mean = float(rates.mean())
-    return {"runs": n, "log_rate_m": mean, "log_rate_sd_m": s if n > 1 else float("nan"),
+    return {"runs": n, "log_rate_m": mean, "log_rate_sd_m": s if (n > 1 or sd is not None) else float("nan"),
             "log_rate_error_of_mean_m": s / math.sqrt(n), "yade_log_rate_m": yade_rate,
             "yade_log_rate_stderr_m": yade_stderr, "difference_m": yade_rate - mean, "combined_error_m": combined,
             "difference_in_combined_errors": (yade_rate - mean) / combined if combined > 0 else float("nan"),
@@ -194,11 +199,11 @@ def compare_rates(ours: list[dict], yade_rate: float, yade_stderr: float) -> dic
 
 
 def plot_comparison(yade_t, yade_z, yade_phi, yade_zd, run_dirs, path: Path, ref: float = 1.0,
-                    times=(1.0, 5.0, 20.0, 60.0)):
+                    times=(1.0, 5.0, 20.0, 60.0), matched=()):
     """Three panels: each class's partial phi against the height above each code's bed surface (phi = 0.3
     of the total) at ``times`` (s; our first run's), and the height of the small class's centroid above the
     large class's (free of each code's origin of z and of the bed's dilation) against log t for each of our
-    runs and YADE's, the fit start ``ref`` marked."""
+    runs (and the ``matched`` ones, at YADE's Shields number) and YADE's, the fit start ``ref`` marked."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -236,6 +241,11 @@ def plot_comparison(yade_t, yade_z, yade_phi, yade_zd, run_dirs, path: Path, ref
         gap = (series["centroid"].values[:, small] - series["centroid"].values[:, 1 - small]) / D_LARGE
         axes[2].semilogx(t, gap, "-", color="C0", alpha=1.0 if r == 0 else 0.5, lw=1.0,
                          label="bedload" + (f" ({len(run_dirs)} replicas)" if len(run_dirs) > 1 else "") if r == 0 else None)
+    for r, run in enumerate(Path(m) for m in matched):
+        series = xr.load_dataset(run / "timeseries.nc", engine="h5netcdf")
+        gap = (series["centroid"].values[:, small] - series["centroid"].values[:, 1 - small]) / D_LARGE
+        axes[2].semilogx(series["time"].values, gap, "-", color="C2", lw=1.0,
+                         label="bedload at YADE's theta" if r == 0 else None)
     shown = yade_t > 0.05
     axes[2].semilogx(yade_t[shown], (yade_z[shown, 1] - yade_z[shown, 0]) / D_LARGE, "C3--", label="YADE")
     axes[2].axvline(ref, color="0.5", lw=0.8)
@@ -258,6 +268,8 @@ def main(argv=None) -> int:
     parser.add_argument("--fit-start", type=float, default=1.0, help="start of the logarithmic fit (s of flow)")
     parser.add_argument("--compare", type=Path, nargs="+", help="bedload run directories of segregation_bidisperse "
                         "(replicas: their spread is the run-to-run error of B, applied to YADE's one run too)")
+    parser.add_argument("--matched", type=Path, nargs="+", help="with --compare: bedload runs at YADE's Shields "
+                        "number (another water depth), compared with YADE with the --compare replicas' spread")
     parser.add_argument("--times", type=float, nargs="+", default=[1.0, 5.0, 20.0, 60.0],
                         help="with --figure: the times of the profiles (s of flow)")
     parser.add_argument("--figure", type=Path, help="with --compare: write the side-by-side figure here (.png)")
@@ -273,6 +285,8 @@ def main(argv=None) -> int:
                         "every fluid period ('updated', default) or computed once with the fluid at rest ('frozen', "
                         "the first version, for the record)")
     args = parser.parse_args(argv)
+    if args.matched and not args.compare:
+        parser.error("--matched: needs --compare (the replicas whose spread is the error of B)")
     if not EXAMPLE.is_file():
         print(f"error: {EXAMPLE} not found; install YADE (apt-get install yade)", file=sys.stderr)
         return 2
@@ -317,9 +331,14 @@ def main(argv=None) -> int:
         ours = [compare(run, (args.average_from, float(flow[-1])), args.fit_start) for run in args.compare]
         summary["ours"] = ours[0] if len(ours) == 1 else ours
         summary["comparison"] = compare_rates(ours, rate, err)
+        if args.matched:
+            matched = [compare(run, (args.average_from, float(flow[-1])), args.fit_start) for run in args.matched]
+            spread = summary["comparison"]["log_rate_sd_m"]
+            summary["matched"] = {"ours": matched, "comparison": compare_rates(
+                matched, rate, err, sd=(spread, len(ours)) if len(ours) > 1 else None)}
     if args.compare and args.figure:
         plot_comparison(flow, z, profiles[:, :2], profiles[0, 4], args.compare, args.figure, args.fit_start,
-                        tuple(args.times))
+                        tuple(args.times), matched=args.matched or ())
     np.savez(out / "yade_series.npz", t=flow, centroid=z, phi=profiles[:, :2], z_d=profiles[0, 4],
              shields_d_large=theta_large, qs_star=qs_star)
     write_summary(summary, out)
