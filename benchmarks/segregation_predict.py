@@ -16,7 +16,9 @@ phase's, as benchmarks/segregation_law.py counts them), the model starting there
 on cells d_s/5 thick. Each
 held-out run is then predicted with its size ratio's law (:func:`bedload.rheology.segregation_runs.
 compare_with_run`): the RMS of the centroid over the run in d_s (the issue's bar: 0.3 d_s, driven by the run's
-own I(z)), its mean offset and the RMS about it, and the RMS of phi_s, for both drives. The figure: per
+own I(z)), its mean offset and the RMS about it, and the RMS of phi_s, for both drives. ``--inertial window``
+drives with each run's I_dry(z) over its averaging phase from the series of every fluid period
+(:func:`bedload.rheology.segregation_runs.driving_analysis`) instead of its time-averaged analysis. The figure: per
 held-out run, phi_s(z) at four times spaced evenly in ln t from the start to the end, from the grains and from
 the model with each drive, and the centroid against ln t.
 """
@@ -58,7 +60,8 @@ def steady_start(points) -> float:
     return float(steady[0])
 
 
-def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D_S, free_m=False):
+def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D_S, free_m=False,
+            inertial="average"):
     from bedload.rheology.segregation_runs import compare_with_run, history_from_run, law_points_of_run
     from bedload.twophase.segregation import calibrate
 
@@ -70,7 +73,7 @@ def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D
     starts = {r: steady_start(law_points_of_run(r)) for r in run_dirs}
     histories, cells = {}, {}
     for r in run_dirs:
-        h = history_from_run(r, start=starts[r])
+        h = history_from_run(r, start=starts[r], inertial=inertial)
         cells[r] = float(min(h.case.sizes.diameters)) / cells_per_d_s
         histories[r] = replace(h, profile=replace(h.profile, cell=cells[r]))
     groups = {"all": train} if pooled else {}
@@ -78,7 +81,8 @@ def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D
         for r in train:
             groups.setdefault(f"{size_ratio(histories[r].case):.3g}", []).append(r)
     laws = {}
-    result = {"holdout": holdout, "profile_weight": profile_weight, "pooled": pooled, "free_m": free_m, "calibration": {},
+    result = {"holdout": holdout, "profile_weight": profile_weight, "pooled": pooled, "free_m": free_m,
+              "inertial": inertial, "calibration": {},
               "predictions": {}}
     for key, runs in groups.items():
         fit = calibrate([histories[r] for r in runs], profile_weight=profile_weight, tie_m_to_n=not free_m)
@@ -91,7 +95,7 @@ def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D
         key = "all" if pooled else f"{size_ratio(histories[r].case):.3g}"
         if key not in laws:
             raise SystemExit(f"segregation_predict: no training run of size ratio {key} for {r.name}")
-        comparison = compare_with_run(r, laws[key], ee=True, start=starts[r], cell=cells[r])
+        comparison = compare_with_run(r, laws[key], ee=True, start=starts[r], cell=cells[r], inertial=inertial)
         comparisons[r] = comparison
         result["predictions"][r.name] = {"law": key, "shields": comparison["history"].profile.shields,
                                          "start_s": starts[r],
@@ -105,7 +109,7 @@ def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D
 
 def markdown(result) -> str:
     out = [f"Calibrated ({'all sizes together' if result['pooled'] else 'per size ratio'}, profile weight "
-           f"{result['profile_weight']:g}, {'m fitted apart from n' if result.get('free_m') else 'm = n'}), held out {', '.join(result['holdout'])}:", "",
+           f"{result['profile_weight']:g}, {'m fitted apart from n' if result.get('free_m') else 'm = n'}, I_dry {'of the series' if result.get('inertial') == 'window' else 'of the time average'}), held out {', '.join(result['holdout'])}:", "",
            "| law | calibrated on | S0 | n | m | D0 | centroid RMS on its own runs (d_s) |", "|---|---|---|---|---|---|---|"]
     for key, c in result["calibration"].items():
         law = c["law"]
@@ -167,6 +171,9 @@ def main(argv=None) -> int:
     parser.add_argument("--holdout", nargs="+", default=["*_t0.2"], help="fnmatch patterns of the held-out runs' names")
     parser.add_argument("--profile-weight", type=float, default=1.0, help="weight of the phi_s profiles in the calibration (>= 0)")
     parser.add_argument("--pooled", action="store_true", help="one law for all size ratios")
+    parser.add_argument("--inertial", choices=("average", "window"), default="average",
+                        help="the runs' I_dry(z) that drives the model: their time-averaged analysis (default) or "
+                        "the series of every fluid period over the averaging phase (runs with vx_p_window)")
     parser.add_argument("--free-m", action="store_true",
                         help="fit the diffusivity's exponent m apart from the flux's n (default: m = n)")
     args = parser.parse_args(argv)
@@ -174,7 +181,7 @@ def main(argv=None) -> int:
     if not (args.profile_weight >= 0 and math.isfinite(args.profile_weight)):
         parser.error(f"--profile-weight: must be finite and >= 0 (got {args.profile_weight})")
     result, comparisons = analyse(run_directories(args.runs), args.holdout, args.profile_weight, args.pooled,
-                                  free_m=args.free_m)
+                                  free_m=args.free_m, inertial=args.inertial)
     write_report(markdown(result), result, args)
     if args.figure is not None:
         figure(comparisons, args.figure)

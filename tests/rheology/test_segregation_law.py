@@ -216,3 +216,26 @@ def test_law_points_take_the_inertial_number_over_their_own_windows():
         z, i_dry = inertial(a, b)
         assert i_k == pytest.approx(np.interp(edge_k, z[np.isfinite(i_dry)], i_dry[np.isfinite(i_dry)]), rel=1e-12)
     assert np.all(np.diff(points["inertial_edge"].values) > 0)      # the bed speeds up: I grows window by window
+
+
+def test_the_driving_profile_takes_the_series_inertial_number_over_the_averaging_phase():
+    """driving_analysis: 'average' leaves the analysis as it is; 'window' puts window_inertial over the
+    averaging phase on the analysis' z, and nothing else changes."""
+    from bedload.rheology.segregation_runs import driving_analysis, window_inertial
+
+    ts, case, c = _moving_bed()
+    ts.attrs["averaging_start"] = 4.0
+    za = np.linspace(0.0, 0.08, 161)
+    analysis = xr.Dataset({"I_dry": ("z", np.full(za.size, 0.5)), "phi": ("z", 0.6 * (za < Z_TOP))}, coords={"z": za})
+    assert driving_analysis(analysis, ts, case, "average") is analysis
+    driven = driving_analysis(analysis, ts, case, "window")
+    z, i_dry = window_inertial(ts, case)(4.0 + 1e-9, 10.0)
+    ok = np.isfinite(i_dry)
+    inside = (za > Z0 + 0.002) & (za < Z_TOP - 0.002)
+    assert driven["I_dry"].values[inside] == pytest.approx(np.interp(za[inside], z[ok], i_dry[ok]), rel=1e-12)
+    assert np.array_equal(driven["phi"].values, analysis["phi"].values)
+    with pytest.raises(InputError, match="inertial must be one of"):
+        driving_analysis(analysis, ts, case, "instant")
+    ts.attrs["averaging_start"] = -1.0
+    with pytest.raises(InputError, match="no averaging phase"):
+        driving_analysis(analysis, ts, case, "window")

@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from bedload.twophase.segregation import CentroidHistory
 
 __all__ = ["profile_from_analysis", "history_from_run", "compare_with_run", "law_points_of_run", "last_depth_change",
-           "window_inertial",
+           "window_inertial", "driving_analysis", "INERTIAL_SOURCES",
            "SETTLING_AFTER_DEPTH_CHANGE", "STEADY_SHIELDS_TOLERANCE"]
 
 
@@ -52,15 +52,36 @@ def profile_from_analysis(analysis, case=None, top_level: float = 0.5):
                           source="Euler-Lagrange run", datum="z above the domain bottom", shields=shields)
 
 
+def driving_analysis(analysis: xr.Dataset, ts: xr.Dataset, case, inertial: str = "average") -> xr.Dataset:
+    """The run's analysis with the I_dry that drives the model: its own (``"average"``, the time average of
+    the averaging phase's samples) or, with ``"window"``, :func:`window_inertial` over the whole averaging
+    phase from the series of every fluid period. The two agree in the moving layer (within 10 %); in the
+    creeping bed the samples' time average reaches a noise floor (its <v_x>^s has a standard error of
+    2-3e-5 m/s from 200 samples, above the creep itself) that the series, ten times more samples, lies below."""
+    if inertial not in INERTIAL_SOURCES:
+        raise InputError(f"inertial must be one of {', '.join(INERTIAL_SOURCES)}, got {inertial!r}")
+    if inertial == "average":
+        return analysis
+    start = float(ts.attrs.get("averaging_start", float("nan")))
+    if not math.isfinite(start) or start < 0:
+        raise InputError("the run has no averaging phase to measure I_dry over")
+    z, i_dry = window_inertial(ts, case)(start + 1e-9, float(ts["profile_time"].values[-1]))
+    ok = np.isfinite(i_dry)
+    za = analysis["z"].values.astype(float)
+    values = np.interp(za, z[ok], i_dry[ok], left=np.nan, right=np.nan) if ok.any() else np.full(za.size, np.nan)
+    return analysis.assign(I_dry=("z", values, {"units": "1", "long_name": "I_dry over the averaging phase from "
+                                                 "the series of every fluid period (window_inertial)"}))
+
+
 def history_from_run(run_dir, name: str | None = None, *, start: float | None = None,
-                     cell: float | None = None) -> CentroidHistory:
+                     cell: float | None = None, inertial: str = "average") -> CentroidHistory:
     """The measured descent of a mixture's run directory: its own case, its driving profile
     (:func:`profile_from_analysis` of its ``profiles.nc``), the centroid of the fines (the smallest class)
     over time and phi_s = phi_fine / phi on the windows of ``phi_class`` (NaN where phi < 0.05), all from its
     ``timeseries.nc``; z above the domain bottom. With ``start`` (s), the history begins at the first window
     of ``phi_class`` that ends at or after it, the model starting there from that window's measured phi_s
     (the times before it are dropped); ``cell`` (m): the thickness of the model's cells (default the run's
-    slices)."""
+    slices); ``inertial``: the I_dry of the driving profile, :func:`driving_analysis`."""
     from dataclasses import replace
 
     from bedload.case import load_case
@@ -77,7 +98,7 @@ def history_from_run(run_dir, name: str | None = None, *, start: float | None = 
     total = phi_k.sum(axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         phi_s = np.where(total >= 0.05, phi_k[:, k, :] / np.where(total > 0, total, 1.0), np.nan)
-    profile = profile_from_analysis(analysis, case)
+    profile = profile_from_analysis(driving_analysis(analysis, ts, case, inertial), case)
     if cell is not None:
         profile = replace(profile, cell=float(cell))
     time, centroid = ts["time"].values.astype(float), ts["centroid"].values[:, k].astype(float)
@@ -98,12 +119,13 @@ def history_from_run(run_dir, name: str | None = None, *, start: float | None = 
 
 
 def compare_with_run(run_dir, law=None, *, ee: bool = True, ee_options: dict | None = None,
-                     start: float | None = None, cell: float | None = None) -> dict:
+                     start: float | None = None, cell: float | None = None, inertial: str = "average") -> dict:
     """The model against a mixture's run (issue 33, item 4): the run's measured history
     (:func:`history_from_run`) and the model's predictions with ``law`` (default the run's ``[segregation]``
     table), driven once by the run's own I(z) ("EL") and, with ``ee``, once by the EE model's at the run's
     measured Shields number ("EE"), that profile placed with its bed surface at the run's (the datums differ:
-    docs/mixtures.md). ``start`` and ``cell``: as :func:`history_from_run` (the EE drive on the same cells).
+    docs/mixtures.md). ``start``, ``cell`` and ``inertial``: as :func:`history_from_run` (the EE drive on
+    the same cells).
     Returns {"history", "law", "predictions": {label: predict(...)}, "rms_centroid_d_s", "mean_offset_d_s"
     and "rms_about_offset_d_s" (the model's centroid minus the grains': its RMS, its mean and the RMS about
     that mean, which measures the descent free of a constant offset; in d_s), "rms_phi_s": {label: value},
@@ -112,7 +134,7 @@ def compare_with_run(run_dir, law=None, *, ee: bool = True, ee_options: dict | N
 
     from bedload.twophase.segregation import fine_class, predict, profile_from_ee, shifted
 
-    history = history_from_run(run_dir, start=start, cell=cell)
+    history = history_from_run(run_dir, start=start, cell=cell, inertial=inertial)
     law = law if law is not None else history.case.segregation_table.law()
     d_s = float(history.case.sizes.diameters[fine_class(history.case)])
     histories = {"EL": history}
