@@ -61,7 +61,7 @@ def steady_start(points) -> float:
 
 
 def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D_S, free_m=False,
-            inertial="average"):
+            inertial="average", initial=None):
     from bedload.rheology.segregation_runs import compare_with_run, history_from_run, law_points_of_run
     from bedload.twophase.segregation import calibrate
 
@@ -82,10 +82,10 @@ def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D
             groups.setdefault(f"{size_ratio(histories[r].case):.3g}", []).append(r)
     laws = {}
     result = {"holdout": holdout, "profile_weight": profile_weight, "pooled": pooled, "free_m": free_m,
-              "inertial": inertial, "calibration": {},
+              "inertial": inertial, "initial": None if initial is None else law_dict(initial), "calibration": {},
               "predictions": {}}
     for key, runs in groups.items():
-        fit = calibrate([histories[r] for r in runs], profile_weight=profile_weight, tie_m_to_n=not free_m)
+        fit = calibrate([histories[r] for r in runs], initial, profile_weight=profile_weight, tie_m_to_n=not free_m)
         laws[key] = fit["law"]
         result["calibration"][key] = {"runs": [r.name for r in runs], "law": law_dict(fit["law"]),
                                       "rms_centroid_d_s": dict(zip([r.name for r in runs], fit["rms_d_s"])),
@@ -174,14 +174,29 @@ def main(argv=None) -> int:
     parser.add_argument("--inertial", choices=("average", "window"), default="average",
                         help="the runs' I_dry(z) that drives the model: their time-averaged analysis (default) or "
                         "the series of every fluid period over the averaging phase (runs with vx_p_window)")
+    parser.add_argument("--initial", metavar="S0,N,D0[,M]",
+                        help="the calibration's starting law (default LITERATURE_LAW; M defaults to N): a start "
+                        "near the answer saves least-squares iterations, each a full set of integrations")
     parser.add_argument("--free-m", action="store_true",
                         help="fit the diffusivity's exponent m apart from the flux's n (default: m = n)")
     args = parser.parse_args(argv)
     check_report_outputs(parser, args)
     if not (args.profile_weight >= 0 and math.isfinite(args.profile_weight)):
         parser.error(f"--profile-weight: must be finite and >= 0 (got {args.profile_weight})")
+    initial = None
+    if args.initial is not None:
+        from bedload.laws.segregation import SegregationLaw
+
+        try:
+            values = [float(v) for v in args.initial.split(",")]
+        except ValueError:
+            values = []
+        if len(values) not in (3, 4) or not all(math.isfinite(v) and v > 0 for v in values) or values[1] > 5 \
+                or (len(values) == 4 and values[3] > 5):
+            parser.error(f"--initial: three or four positive numbers S0,N,D0[,M] with N, M <= 5 (got {args.initial!r})")
+        initial = SegregationLaw(s0=values[0], n=values[1], d0=values[2], m=values[3] if len(values) == 4 else values[1])
     result, comparisons = analyse(run_directories(args.runs), args.holdout, args.profile_weight, args.pooled,
-                                  free_m=args.free_m, inertial=args.inertial)
+                                  free_m=args.free_m, inertial=args.inertial, initial=initial)
     write_report(markdown(result), result, args)
     if args.figure is not None:
         figure(comparisons, args.figure)

@@ -28,6 +28,9 @@ def refused(script: str, *args: str) -> str:
     ("segregation_law.py", ["--inertial", "instant"], "--inertial"),
     ("segregation_predict.py", ["--profile-weight", "-1"], "--profile-weight: must be finite and >= 0"),
     ("segregation_predict.py", ["--profile-weight", "inf"], "--profile-weight: must be finite and >= 0"),
+    ("segregation_predict.py", ["--initial", "0.6,1.4"], "--initial: three or four positive numbers"),
+    ("segregation_predict.py", ["--initial", "0.6,-1,0.5"], "--initial: three or four positive numbers"),
+    ("segregation_predict.py", ["--initial", "0.6,x,0.5"], "--initial: three or four positive numbers"),
 ])
 def test_bad_values_are_refused_in_one_line(script, args, says):
     line = refused(script, RUNS, *args)
