@@ -85,6 +85,38 @@ def public(fit):
     return {k: v for k, v in fit.items() if k != "A_samples"} if fit else None
 
 
+def noise_floor(run, ts, points) -> dict:
+    """At the mean lower edge of the run's averaging-phase windows: I_dry and <v_x>^s of the time-averaged
+    analysis (with its standard error) and of the series over the same phase
+    (:func:`bedload.rheology.segregation_runs.driving_analysis`), the two measures of the creeping bed."""
+    import tomllib
+
+    from bedload.case import load_case
+    from bedload.rheology.analysis import analyze_run
+    from bedload.rheology.segregation_runs import driving_analysis
+
+    import xarray as xr
+
+    analysis = analyze_run(run)
+    with xr.open_dataset(Path(run) / "profiles.nc", engine="h5netcdf") as profiles:
+        vx_stderr = np.interp(analysis["z"].values, profiles["z"].values, profiles["vx_p_stderr"].values)
+    series = driving_analysis(analysis, ts, load_case(tomllib.loads(analysis.attrs["case"])), "window")
+    edge = float(np.nanmean(points["lower_edge"].values[points["in_averaging"].values]))
+    za = analysis["z"].values
+    start = float(ts.attrs["averaging_start"])
+    later = ts["profile_time"].values > start
+    solid = ts["phi_class"].values[later].sum(axis=1)
+    vx = (solid * np.nan_to_num(ts["vx_p_window"].values[later])).sum(axis=0) / np.where(solid.sum(axis=0) > 0, solid.sum(axis=0), np.nan)
+
+    def at(values, z=za):
+        ok = np.isfinite(values)
+        return float(np.interp(edge, z[ok], values[ok])) if ok.any() else float("nan")
+
+    return {"edge_m": edge, "I_dry_time_average": at(analysis["I_dry"].values), "I_dry_series": at(series["I_dry"].values),
+            "vx_p_time_average": at(analysis["vx_p"].values), "vx_p_time_average_stderr": at(vx_stderr),
+            "vx_p_series": at(vx, ts["z"].values)}
+
+
 def analyse(run_dirs, log_ratio, phase, resamples, seed, velocity="centroid", inertial="average"):
     from bedload.constants import GRAVITY
     from bedload.rheology.segregation import fine_layer_lower_edge, fit_law_over_runs, log_descent, load_timeseries
@@ -107,6 +139,7 @@ def analyse(run_dirs, log_ratio, phase, resamples, seed, velocity="centroid", in
              "w": w_star[use], "t": ds["profile_time"].values[use],
              "I_all": ds["inertial_edge"].values, "w_all": w_star, "used": use}
         points.append(p)
+        floor = noise_floor(run, ts, ds) if inertial == "window" else None
         usable = int(np.sum((p["I"] > 0) & (p["w"] > 0)))
         rows.append({"name": a["name"], "size_ratio": a["size_ratio"], "fine_layers": a["fine_layers"],
                      "shields": a["shields"], "averaging_start": a["averaging_start"],
@@ -115,7 +148,8 @@ def analyse(run_dirs, log_ratio, phase, resamples, seed, velocity="centroid", in
                      if use.any() else None,
                      "log_rate_d_s": rate / a["fine_diameter"], "log_rate_d_s_stderr": rate_err / a["fine_diameter"],
                      "edge_log_rate_d_s": edge_rate / a["fine_diameter"],
-                     "edge_log_rate_d_s_stderr": edge_err / a["fine_diameter"]})
+                     "edge_log_rate_d_s_stderr": edge_err / a["fine_diameter"],
+                     **({"averaging_phase_at_edge": floor} if floor else {})})
     law = fit_law_over_runs([(p["I"], p["w"]) for p in points], resamples=resamples, seed=seed)
     n = law["n"]
     result = {"log_ratio": log_ratio, "phase": phase, "velocity": velocity, "inertial": inertial,
@@ -162,6 +196,15 @@ def markdown(result) -> str:
         out.append(f"| {r['name']} | {r['size_ratio']:.3g} | {r['fine_layers']:g} | {r['shields']:.4f} | "
                    f"{r['points']} of {r['windows']} | {rng} | {r['log_rate_d_s']:.3f} ± {r['log_rate_d_s_stderr']:.3f} | "
                    f"{r['edge_log_rate_d_s']:.3f} ± {r['edge_log_rate_d_s_stderr']:.3f} |")
+
+    floors = [(r["name"], r["averaging_phase_at_edge"]) for r in result["runs"] if "averaging_phase_at_edge" in r]
+    if floors:
+        out += ["", "At the fine layer's mean lower edge over the averaging phase, the time-averaged analysis "
+                "against the series of every fluid period:", "",
+                "| run | I_dry, time average | I_dry, series | <v_x>^s, time average (m/s) | <v_x>^s, series (m/s) |",
+                "|---|---|---|---|---|"]
+        out += [f"| {name} | {f['I_dry_time_average']:.3g} | {f['I_dry_series']:.3g} | {f['vx_p_time_average']:.2e} "
+                f"± {f['vx_p_time_average_stderr']:.1e} | {f['vx_p_series']:.2e} |" for name, f in floors]
 
     def a_cell(fit):
         return "-" if fit is None else f"{fit['A']:.4g} [{fit['A_interval'][0]:.4g}, {fit['A_interval'][1]:.4g}] ({fit['runs']} runs)"
