@@ -93,7 +93,7 @@ def noise_floor(run, ts, points) -> dict:
 
     from bedload.case import load_case
     from bedload.rheology.analysis import analyze_run
-    from bedload.rheology.segregation_runs import driving_analysis
+    from bedload.rheology.segregation_runs import driving_analysis, window_velocity
 
     import xarray as xr
 
@@ -104,9 +104,7 @@ def noise_floor(run, ts, points) -> dict:
     edge = float(np.nanmean(points["lower_edge"].values[points["in_averaging"].values]))
     za = analysis["z"].values
     start = float(ts.attrs["averaging_start"])
-    later = ts["profile_time"].values > start
-    solid = ts["phi_class"].values[later].sum(axis=1)
-    vx = (solid * np.nan_to_num(ts["vx_p_window"].values[later])).sum(axis=0) / np.where(solid.sum(axis=0) > 0, solid.sum(axis=0), np.nan)
+    vx = window_velocity(ts, start + 1e-9, float(ts["profile_time"].values[-1]))
 
     def at(values, z=za):
         ok = np.isfinite(values)

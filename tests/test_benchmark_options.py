@@ -32,9 +32,11 @@ def refused(script: str, *args: str) -> str:
     ("segregation_predict.py", ["--initial", "0.6,-1,0.5"], "--initial: three or four positive numbers"),
     ("segregation_predict.py", ["--initial", "0.6,x,0.5"], "--initial: three or four positive numbers"),
 ])
-def test_bad_values_are_refused_in_one_line(script, args, says):
-    line = refused(script, RUNS, *args)
+def test_bad_values_are_refused_in_one_line(script, args, says, tmp_path):
+    report = tmp_path / "report.json"
+    line = refused(script, RUNS, *args, "--json", str(report))
     assert says in line and line.startswith("usage") is False
+    assert not report.exists()                      # refused before any work: nothing written
 
 
 def test_an_unwritable_output_is_refused_before_the_work(tmp_path):

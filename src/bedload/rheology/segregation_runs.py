@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from bedload.twophase.segregation import CentroidHistory
 
 __all__ = ["profile_from_analysis", "history_from_run", "compare_with_run", "law_points_of_run", "last_depth_change",
-           "window_inertial", "driving_analysis", "INERTIAL_SOURCES",
+           "window_inertial", "window_velocity", "driving_analysis", "INERTIAL_SOURCES",
            "SETTLING_AFTER_DEPTH_CHANGE", "STEADY_SHIELDS_TOLERANCE"]
 
 
@@ -172,6 +172,17 @@ def last_depth_change(ts: xr.Dataset) -> float:
     return float(times[changed[-1]]) if changed.size else 0.0
 
 
+def window_velocity(ts: xr.Dataset, t0: float, t1: float) -> np.ndarray:
+    """<v_x>^s(z) (m/s) of a mixture's series over the windows of ``vx_p_window`` that end within [t0, t1] s,
+    weighted by each window's solid fraction (NaN where no grain was, or no window ends inside)."""
+    inside = (ts["profile_time"].values >= t0) & (ts["profile_time"].values <= t1)
+    solid = ts["phi_class"].values[inside].sum(axis=1)                 # (W, n)
+    weight = solid.sum(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(weight > 0, (solid * np.nan_to_num(ts["vx_p_window"].values[inside])).sum(axis=0) / weight,
+                        np.nan)
+
+
 def window_inertial(ts: xr.Dataset, case, *, shear_window: float | None = None, phi_min: float | None = None):
     """I_dry(z) of a mixture's run over any window of its time series: a function (t0, t1) -> (z, I_dry) on
     the slices of ``phi_class`` (z above the domain bottom), from its windows of ``phi_class`` and
@@ -197,7 +208,6 @@ def window_inertial(ts: xr.Dataset, case, *, shear_window: float | None = None, 
     top = float(z[-1] + 0.5 * dz)
     profile_times = ts["profile_time"].values.astype(float)
     phi_k = ts["phi_class"].values.astype(float)                  # (T, K, n)
-    vx = ts["vx_p_window"].values.astype(float)                   # (T, n)
     diameters = ts["class_diameter"].values.astype(float)
     rho_p, rho_f, slope = case.particles.density, case.fluid.density, case.channel.slope
     bottom = case.rough_bottom_top
@@ -206,10 +216,7 @@ def window_inertial(ts: xr.Dataset, case, *, shear_window: float | None = None, 
         inside = (profile_times >= t0) & (profile_times <= t1)
         if not inside.any():
             return z, np.full(z.size, np.nan)
-        phi_rows = phi_k[inside].sum(axis=1)                        # (W, n)
-        weight = phi_rows.sum(axis=0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            v = np.where(weight > 0, (phi_rows * np.nan_to_num(vx[inside])).sum(axis=0) / weight, np.nan)
+        v = window_velocity(ts, t0, t1)
         mean_k = phi_k[inside].mean(axis=0)                         # (K, n)
         phi = mean_k.sum(axis=0)
         gamma, _ = shear_rate_profile(z, v, window=shear_window * case.d)
