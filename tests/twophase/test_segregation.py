@@ -127,6 +127,53 @@ def test_bounds_and_conservation(n, seed, cfl, steps):
     assert np.all(np.abs(out.sum(axis=1) - phi.sum()) <= 1e-10 * max(phi.sum(), 1.0))
 
 
+def _numpy_scheme(phi, dz, rate, diffusivity, t_end, step):
+    """The scheme as the module's docstring states it, one numpy step at a time (the reference for the Warp
+    kernel): Godunov flux on van Leer states with Heun steps, then a backward-Euler diffusion solve."""
+    from scipy.linalg import solve_banded
+
+    def tendency(u):
+        slope = np.zeros_like(u)
+        a, b = np.diff(u)[:-1], np.diff(u)[1:]
+        np.divide(2 * a * b, a + b, out=slope[1:-1], where=a * b > 0)
+        flux = np.zeros(u.size + 1)
+        flux[1:-1] = _godunov_by_cases(u[:-1] + slope[:-1] / 2, u[1:] - slope[1:] / 2, rate)
+        return -np.diff(flux) / dz
+
+    steps = math.ceil(t_end / step)
+    h = t_end / steps
+    k = h * diffusivity / dz**2
+    bands = np.zeros((3, phi.size))
+    bands[0, 1:], bands[2, :-1] = -k, -k
+    bands[1] = 1.0 + np.concatenate([[0.0], k]) + np.concatenate([k, [0.0]])
+    for _ in range(steps):
+        stage = phi + h * tendency(phi)
+        phi = solve_banded((1, 1), bands, 0.5 * (phi + stage + h * tendency(stage)))
+    return phi
+
+
+def _godunov_by_cases(a, b, s):
+    f = lambda p: s * p * (p - 1.0)                                     # noqa: E731
+    return np.where((a <= 0.5) & (b >= 0.5), -0.25 * s, np.where(a <= b, np.minimum(f(a), f(b)), np.maximum(f(a), f(b))))
+
+
+def test_compiled_scheme_is_the_stated_scheme():
+    """The Warp kernel against the scheme written out in numpy, on a column with S and D varying over the faces
+    and a sharp layer of fines: the same answer to round-off after 2000 steps (a slip in a slope, a face index or
+    the diffusion's diagonal shows as 1e-3 or more)."""
+    rng = np.random.default_rng(4)
+    n, dz = 60, 0.002
+    rate = rng.uniform(0.0, 0.02, n - 1)
+    diffusivity = rng.uniform(0.0, 4e-5, n - 1)
+    phi0 = initial_profile(np.linspace(0, n * dz, n + 1), [(0.07, 0.1)])
+    step = max_time_step(dz, rate, 0.4)
+    t_end = 2000 * step
+    expected = _numpy_scheme(phi0, dz, rate, diffusivity, t_end, step)
+    out = integrate(phi0, dz, rate, diffusivity, [t_end])[-1]
+    assert np.max(np.abs(expected - phi0)) > 0.3                        # the fines moved
+    assert np.max(np.abs(out - expected)) < 1e-12
+
+
 def test_time_step_limit_is_enforced():
     rate, diffusivity = np.full(9, 0.5), np.full(9, 0.01)
     assert max_time_step(0.1, rate, 0.4) == pytest.approx(0.08)

@@ -17,6 +17,7 @@ Scheme (finite volumes on uniform cells):
 - diffusion: backward Euler, one tridiagonal solve per step (unconditionally stable, no new extrema);
 - the two are split (Lie): advection, then diffusion, each step.
 Every face flux is a difference of the same face values, so the fines are conserved exactly (round-off).
+The steps run compiled, one Warp thread per column (:mod:`bedload.twophase.segregation_kernels`).
 0 <= phi_s <= 1 holds because f vanishes at 0 and 1 on every face and each part is monotone under the time
 step limit dt <= cfl dz / max S with cfl <= 1/2 (:func:`max_time_step`; the default cfl is 0.4).
 """
@@ -29,12 +30,11 @@ from typing import Sequence
 
 import numpy as np
 import xarray as xr
-from scipy.linalg import lapack
 
 from bedload.errors import InputError
 from bedload.version import __version__
 
-__all__ = ["godunov_flux", "max_time_step", "advection_rate", "diffusion_step", "integrate", "CFL_LIMIT",
+__all__ = ["godunov_flux", "max_time_step", "integrate", "CFL_LIMIT",
            "DEFAULT_CFL", "column_grid", "initial_profile", "centroid", "inventory", "DrivingProfile", "granular_top",
            "profile_from_ee", "monodisperse", "fine_class", "case_initial_intervals", "segregate",
            "write_segregation", "model_column", "CentroidHistory", "predicted_centroid", "centroid_rms",
@@ -48,71 +48,11 @@ DEFAULT_CFL = 0.4
 def godunov_flux(phi_left, phi_right, rate):
     """Godunov's flux (m/s) of f(phi) = S (phi^2 - phi) (= -S phi (1 - phi), convex for S >= 0) at faces
     with the states phi_left below and phi_right above: min of f over [phi_left, phi_right] when
-    phi_left <= phi_right, max of f(phi_left), f(phi_right) otherwise."""
-    a = np.asarray(phi_left, dtype=float)
-    b = np.asarray(phi_right, dtype=float)
-    s = np.asarray(rate, dtype=float)
-    fa, fb = s * a * (a - 1.0), s * b * (b - 1.0)
-    flux = np.where(a <= b, np.minimum(fa, fb), np.maximum(fa, fb))
-    return np.where((a <= 0.5) & (b >= 0.5), -0.25 * s, flux)          # the minimum of f, at phi = 1/2
+    phi_left <= phi_right, max of f(phi_left), f(phi_right) otherwise. The scheme's own Warp function
+    (:func:`bedload.twophase.segregation_kernels.godunov_face_flux`) on numpy arrays."""
+    from bedload.twophase.segregation_kernels import godunov_flux_values
 
-
-def _face_states(phi):
-    """(left, right) states at the interior faces from van Leer's limited slopes (zero in the end cells):
-    each face value lies between the two cells' values."""
-    slope = np.zeros_like(phi)
-    if phi.size > 2:
-        diff = np.diff(phi)
-        a, b = diff[:-1], diff[1:]
-        ab = a * b
-        np.divide(2.0 * ab, a + b, out=slope[1:-1], where=ab > 0.0)
-    half = 0.5 * slope
-    return phi[:-1] + half[:-1], phi[1:] - half[1:]
-
-
-def advection_rate(phi, dz: float, rate_faces):
-    """d(phi)/dt (1/s) of the segregation flux in each cell: -(F_{i+1/2} - F_{i-1/2})/dz with F = 0 at the
-    bottom and top. ``rate_faces``: S (m/s) at the N - 1 interior faces."""
-    left, right = _face_states(phi)
-    flux = np.zeros(phi.size + 1)
-    flux[1:-1] = godunov_flux(left, right, rate_faces)
-    return np.diff(flux) * (-1.0 / dz)
-
-
-class _Diffusion:
-    """Backward-Euler steps (I + dt L) phi_new = phi of d(phi)/dt = d/dz (D dphi/dz) with no flux at the ends,
-    the tridiagonal matrix factorised once per step length (LAPACK gttrf/gttrs). Its columns sum to 1, so a
-    step conserves sum(phi)."""
-
-    def __init__(self, dz: float, diffusivity_faces):
-        self.k = np.asarray(diffusivity_faces, dtype=float) / (dz * dz)
-        self.dt = None
-
-    def step(self, phi, dt: float):
-        if phi.size == 1 or not np.any(self.k > 0):
-            return phi.copy()
-        if dt != self.dt:
-            k = dt * self.k
-            diag = np.ones(phi.size)
-            diag[:-1] += k
-            diag[1:] += k
-            self.dt = dt
-            if phi.size == 2:                                  # LAPACK's gttrf wants n >= 3 here: by hand
-                self.factors = (diag, k)
-            else:
-                self.factors = lapack.dgttrf(-k, diag, -k.copy())[:5]
-        if phi.size == 2:
-            (d0, d1), (k0,) = self.factors[0], self.factors[1]
-            det = d0 * d1 - k0 * k0
-            return np.array([(d1 * phi[0] + k0 * phi[1]) / det, (k0 * phi[0] + d0 * phi[1]) / det])
-        x, info = lapack.dgttrs(*self.factors, phi)
-        return x
-
-
-def diffusion_step(phi, dz: float, diffusivity_faces, dt: float):
-    """One backward-Euler step of the diffusion (see :class:`_Diffusion`); ``diffusivity_faces``: D (m2/s)
-    at the N - 1 interior faces."""
-    return _Diffusion(dz, diffusivity_faces).step(np.asarray(phi, dtype=float), dt)
+    return godunov_flux_values(phi_left, phi_right, rate)
 
 
 def max_time_step(dz: float, rate_faces, cfl: float = DEFAULT_CFL) -> float:
@@ -148,22 +88,20 @@ def integrate(phi0, dz: float, rate_faces, diffusivity_faces, times: Sequence[fl
     times = np.asarray(times, dtype=float)
     if times.ndim != 1 or np.any(times < 0) or np.any(np.diff(times) < 0):
         raise InputError("segregation: the output times must be increasing and >= 0")
-    out = np.empty((times.size, phi.size))
-    diffusion = _Diffusion(dz, diffusivity_faces)
-    t = 0.0
-    for k, target in enumerate(times):
-        span = target - t
-        if span > 0.0:
-            n_steps = max(1, math.ceil(span / step * (1.0 - 1e-12)) if math.isfinite(step) else 1)
-            h = span / n_steps
-            for _ in range(n_steps):
-                if math.isfinite(step):
-                    stage = phi + h * advection_rate(phi, dz, rate_faces)
-                    phi = 0.5 * (phi + stage + h * advection_rate(stage, dz, rate_faces))
-                phi = diffusion.step(phi, h)
-            t = target
-        out[k] = phi
-    return out
+    spans = np.diff(np.concatenate([[0.0], times]))
+    if math.isfinite(step):
+        steps = np.where(spans > 0.0, np.maximum(1, np.ceil(spans / step * (1.0 - 1e-12))), 0)
+    else:
+        steps = (spans > 0.0).astype(float)                    # no segregation: one diffusion step per output
+    if steps.max(initial=0) > np.iinfo(np.int32).max:
+        raise InputError(f"segregation: {steps.max():.3g} steps between two output times; give more output times")
+    lengths = np.where(steps > 0, spans / np.maximum(steps, 1), 0.0)
+    if times.size == 0:
+        return np.empty((0, phi.size))
+    from bedload.twophase.segregation_kernels import run_columns
+
+    return run_columns(phi[None], dz, rate_faces[None], diffusivity_faces[None], steps[None].astype(np.int32),
+                       lengths[None], [int(math.isfinite(step))])[0]
 
 
 # --- the column of a driving profile -------------------------------------------------------------------
