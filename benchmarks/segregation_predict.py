@@ -85,7 +85,12 @@ def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D
               "inertial": inertial, "initial": None if initial is None else law_dict(initial), "calibration": {},
               "predictions": {}}
     for key, runs in groups.items():
-        fit = calibrate([histories[r] for r in runs], initial, profile_weight=profile_weight, tie_m_to_n=not free_m)
+        def report(evaluations, law, cost, key=key):
+            print(f"calibrating {key}: integration set {evaluations}, S0 {law.s0:.4g} n {law.n:.4g} D0 {law.d0:.4g} "
+                  f"m {law.m:.4g}, cost {cost:.6g}", file=sys.stderr, flush=True)
+
+        fit = calibrate([histories[r] for r in runs], initial, profile_weight=profile_weight, tie_m_to_n=not free_m,
+                        progress=report)
         laws[key] = fit["law"]
         result["calibration"][key] = {"runs": [r.name for r in runs], "law": law_dict(fit["law"]),
                                       "rms_centroid_d_s": dict(zip([r.name for r in runs], fit["rms_d_s"])),

@@ -108,6 +108,18 @@ def test_closed_column_reaches_the_logistic_front_for_any_inertial_profile():
     z0 = inventory(out, height / n)
     assert z0 == pytest.approx(0.015, rel=1e-12)
     assert np.max(np.abs(out - 1.0 / (1.0 + np.exp((z - z0) / w)))) < 0.01
+    # a solid fraction falling from 0.6 to 0.3 up the column: zero flux Phi F = 0 gives the same logistic, its
+    # centre now where the logistic's int Phi phi_s dz equals the fines' (the partial fraction is conserved)
+    solid = np.linspace(0.6, 0.3, n)
+    out = integrate(phi0, height / n, law.rate(inertial, d_s), law.diffusivity(inertial, d_s), [20.0], solid=solid)[-1]
+    assert inventory(out, height / n, solid) == pytest.approx(inventory(phi0, height / n, solid), rel=1e-12)
+    from scipy.optimize import brentq
+
+    def logistic(centre):
+        return 1.0 / (1.0 + np.exp((z - centre) / w))
+
+    centre = brentq(lambda c: inventory(logistic(c), height / n, solid) - inventory(phi0, height / n, solid), 0, height)
+    assert np.max(np.abs(out - logistic(centre))) < 0.01
 
 
 @settings(max_examples=60, deadline=None)
@@ -120,35 +132,41 @@ def test_bounds_and_conservation(n, seed, cfl, steps):
     diffusivity = rng.uniform(0, 0.1, n - 1) * (rng.random() < 0.7)
     phi = np.clip(rng.choice([0.0, 0.5, 1.0], n) + rng.uniform(-1, 1, n) * (rng.random() < 0.5), 0, 1)
     dz = rng.uniform(0.01, 1.0)
-    t_end = steps * max_time_step(dz, rate, cfl) if rate.max() > 0 else 1.0
-    out = integrate(phi, dz, rate, diffusivity, [0.5 * t_end, t_end], cfl=cfl)
+    solid = rng.uniform(0.05, 0.65, n) if rng.random() < 0.5 else None
+    weight = np.ones(n) if solid is None else solid
+    t_end = steps * max_time_step(dz, rate, cfl, solid) if rate.max() > 0 else 1.0
+    out = integrate(phi, dz, rate, diffusivity, [0.5 * t_end, t_end], cfl=cfl, solid=solid)
     assert out.min() >= -1e-12 and out.max() <= 1.0 + 1e-12
     # round-off of the tridiagonal solves, which grows with dt D / dz^2 (up to 1e9 here; ~3 in real runs)
-    assert np.all(np.abs(out.sum(axis=1) - phi.sum()) <= 1e-10 * max(phi.sum(), 1.0))
+    held = (weight * phi).sum()
+    assert np.all(np.abs((weight * out).sum(axis=1) - held) <= 1e-10 * max(held, 1.0))
 
 
-def _numpy_scheme(phi, dz, rate, diffusivity, t_end, step):
+def _numpy_scheme(phi, dz, rate, diffusivity, t_end, step, solid):
     """The scheme as the module's docstring states it, one numpy step at a time (the reference for the Warp
-    kernel): Godunov flux on van Leer states with Heun steps, then a backward-Euler diffusion solve."""
+    kernel): Godunov flux of the partial fraction on van Leer states with Heun steps, then a backward-Euler
+    diffusion solve."""
     from scipy.linalg import solve_banded
+
+    at_faces = 0.5 * (solid[1:] + solid[:-1])
 
     def tendency(u):
         slope = np.zeros_like(u)
         a, b = np.diff(u)[:-1], np.diff(u)[1:]
         np.divide(2 * a * b, a + b, out=slope[1:-1], where=a * b > 0)
         flux = np.zeros(u.size + 1)
-        flux[1:-1] = _godunov_by_cases(u[:-1] + slope[:-1] / 2, u[1:] - slope[1:] / 2, rate)
-        return -np.diff(flux) / dz
+        flux[1:-1] = at_faces * _godunov_by_cases(u[:-1] + slope[:-1] / 2, u[1:] - slope[1:] / 2, rate)
+        return -np.diff(flux) / (dz * solid)
 
     steps = math.ceil(t_end / step)
     h = t_end / steps
-    k = h * diffusivity / dz**2
+    k = h * at_faces * diffusivity / dz**2
     bands = np.zeros((3, phi.size))
     bands[0, 1:], bands[2, :-1] = -k, -k
-    bands[1] = 1.0 + np.concatenate([[0.0], k]) + np.concatenate([k, [0.0]])
+    bands[1] = solid + np.concatenate([[0.0], k]) + np.concatenate([k, [0.0]])
     for _ in range(steps):
         stage = phi + h * tendency(phi)
-        phi = solve_banded((1, 1), bands, 0.5 * (phi + stage + h * tendency(stage)))
+        phi = solve_banded((1, 1), bands, solid * 0.5 * (phi + stage + h * tendency(stage)))
     return phi
 
 
@@ -159,19 +177,21 @@ def _godunov_by_cases(a, b, s):
 
 def test_compiled_scheme_is_the_stated_scheme():
     """The Warp kernel against the scheme written out in numpy, on a column with S and D varying over the faces
-    and a sharp layer of fines: the same answer to round-off after 2000 steps (a slip in a slope, a face index or
-    the diffusion's diagonal shows as 1e-3 or more)."""
+    and a sharp layer of fines, with a uniform solid fraction and with one falling up the column: the same answer
+    to round-off after 2000 steps (a slip in a slope, a face index or the diffusion's diagonal shows as 1e-3 or
+    more)."""
     rng = np.random.default_rng(4)
     n, dz = 60, 0.002
     rate = rng.uniform(0.0, 0.02, n - 1)
     diffusivity = rng.uniform(0.0, 4e-5, n - 1)
     phi0 = initial_profile(np.linspace(0, n * dz, n + 1), [(0.07, 0.1)])
-    step = max_time_step(dz, rate, 0.4)
-    t_end = 2000 * step
-    expected = _numpy_scheme(phi0, dz, rate, diffusivity, t_end, step)
-    out = integrate(phi0, dz, rate, diffusivity, [t_end])[-1]
-    assert np.max(np.abs(expected - phi0)) > 0.3                        # the fines moved
-    assert np.max(np.abs(out - expected)) < 1e-12
+    for solid in (None, np.clip(0.62 - 0.3 * np.linspace(0, 1, n) ** 3 + rng.normal(0, 0.02, n), 0.05, None)):
+        step = max_time_step(dz, rate, 0.4, solid)
+        t_end = 2000 * step
+        expected = _numpy_scheme(phi0, dz, rate, diffusivity, t_end, step, np.ones(n) if solid is None else solid)
+        out = integrate(phi0, dz, rate, diffusivity, [t_end], solid=solid)[-1]
+        assert np.max(np.abs(expected - phi0)) > 0.3                    # the fines moved
+        assert np.max(np.abs(out - expected)) < 1e-12
 
 
 def test_time_step_limit_is_enforced():
@@ -214,11 +234,17 @@ def test_segregate_dataset_and_files(tmp_path):
     ds = segregate(case, profile, duration=5.0, output_period=1.0)
     assert list(ds["time"].values) == [0, 1, 2, 3, 4, 5]
     # layered: the 4 mm class (the last, on top) over its volume fraction of the layer
+    # the inventory int Phi phi_s dz and the centroid weighted by Phi: closed forms of the synthetic Phi(z)
+    # (0.6, falling as exp(-(z - 0.06)/0.002) above 0.06 m), within the cells' sampling of Phi at their centres
     f_s = case.sizes.fractions[1]
-    assert float(ds["inventory"][0]) == pytest.approx(f_s * profile.top, rel=1e-9)
+    low, top, scale = profile.top * (1 - f_s), profile.top, 0.002
+    tail = 0.6 * scale * (1 - math.exp(-(top - 0.06) / scale))
+    expected_inventory = 0.6 * (0.06 - low) + tail
+    tail_moment = 0.6 * scale * (0.06 + scale - (top + scale) * math.exp(-(top - 0.06) / scale))
+    expected_centroid = (0.3 * (0.06**2 - low**2) + tail_moment) / expected_inventory
+    assert float(ds["inventory"][0]) == pytest.approx(expected_inventory, rel=3e-3)
     assert np.allclose(ds["inventory"], float(ds["inventory"][0]), rtol=1e-12)
-    # (the cell cut by the layer's lower edge counts at its centre: within dz / 50 of the exact centroid)
-    assert float(ds["centroid"][0]) == pytest.approx(profile.top * (1 - f_s / 2), abs=ds.attrs["cell_thickness"] / 50)
+    assert float(ds["centroid"][0]) == pytest.approx(expected_centroid, abs=ds.attrs["cell_thickness"] / 10)
     assert np.all(np.diff(ds["centroid"].values) < 0)                # the fines sink
     assert ds["phi_s"].min() >= 0 and ds["phi_s"].max() <= 1
     written = write_segregation(ds, tmp_path)
@@ -331,7 +357,8 @@ def test_a_history_started_from_a_measured_state_and_the_grains_centroid():
     law = SegregationLaw(s0=0.2, n=0.8, d0=0.03, m=0.8)
     column = model_column(case, profile, law)
     t0, t = 2.0, np.array([2.0, 3.0, 5.0])
-    full = integrate(column["phi0"], column["dz"], column["rate"], column["diffusivity"], np.concatenate([[t0], t]))
+    full = integrate(column["phi0"], column["dz"], column["rate"], column["diffusivity"], np.concatenate([[t0], t]),
+                     solid=column["solid"])
     from_zero = predict(CentroidHistory(case, profile, t, np.zeros(3)), law)["centroid"]
     restarted = predict(CentroidHistory(case, profile, t, np.zeros(3), profile_z=column["z"], initial_time=t0,
                                         initial_phi_s=full[0]), law)["centroid"]
@@ -342,7 +369,9 @@ def test_a_history_started_from_a_measured_state_and_the_grains_centroid():
     # the grains' centroid: a half-solid upper half of the column moves it down
     col = {"z": np.array([0.5, 1.5]), "solid": np.array([0.6, 0.3])}
     assert grain_centroid(col, np.array([1.0, 1.0])) == pytest.approx((0.5 * 0.6 + 1.5 * 0.3) / 0.9)
-    assert grain_centroid({"z": col["z"], "solid": np.zeros(2)}, np.array([1.0, 1.0])) == pytest.approx(1.0)
+    # a drive without a solid fraction (all zero) is a uniform column
+    bare = model_column(case, replace(profile, phi=np.zeros_like(profile.phi)), law)
+    assert np.all(bare["solid"] == 1.0)
     # coarser cells: 4 times thicker, the same descent within 5 % of it
     coarse = replace(profile, cell=4 * float(np.median(np.diff(profile.z))))
     assert history_column(CentroidHistory(case, coarse, t, np.zeros(3)), law)["z"].size < column["z"].size / 3

@@ -4,11 +4,14 @@ Euler-Lagrange run (its I(z), its measured descent, the model against it) lives 
 :mod:`bedload.rheology.segregation` (the layer above); the ``bedload segregate`` body in
 :mod:`bedload.rheology.commands`.
 
-    d(phi_s)/dt + dF/dz = 0,    F = -S(I) phi_s (1 - phi_s) - D(I) dphi_s/dz       (bedload.laws.segregation)
+    d(Phi phi_s)/dt + d(Phi F)/dz = 0,    F = -S(I) phi_s (1 - phi_s) - D(I) dphi_s/dz    (bedload.laws.segregation)
 
 on the granular layer [bottom, top] with F = 0 at both ends (no fines cross the base of the bed nor leave the
-top of the granular layer). phi_s is the small class's share of the local solid; the solid fraction is taken
-uniform across the layer (Thornton, Gray & Hogg 2006), so the fines' inventory is int phi_s dz.
+top of the granular layer). phi_s is the small class's share of the local solid and Phi(z) the solid fraction
+of the drive (steady), so Phi phi_s is the fines' partial volume fraction and their inventory int Phi phi_s dz
+is what the grains conserve. With Phi uniform this is Thornton, Gray & Hogg's (2006) equation; a bed whose
+solid fraction falls from ~0.6 to ~0.3 at its surface needs the Phi (the segregation and diffusion fluxes
+are fluxes of the fines' share of the local solid: their volume flux is Phi F).
 
 Scheme (finite volumes on uniform cells):
 - segregation: Godunov's flux of the convex flux function f(phi) = S (phi^2 - phi) at each face, on values
@@ -16,10 +19,12 @@ Scheme (finite volumes on uniform cells):
   Heun's method (SSP-RK2);
 - diffusion: backward Euler, one tridiagonal solve per step (unconditionally stable, no new extrema);
 - the two are split (Lie): advection, then diffusion, each step.
-Every face flux is a difference of the same face values, so the fines are conserved exactly (round-off).
+Every face flux is a difference of the same face values, so the fines (sum of Phi phi_s) are conserved exactly
+(round-off).
 The steps run compiled, one Warp thread per column (:mod:`bedload.twophase.segregation_kernels`).
 0 <= phi_s <= 1 holds because f vanishes at 0 and 1 on every face and each part is monotone under the time
-step limit dt <= cfl dz / max S with cfl <= 1/2 (:func:`max_time_step`; the default cfl is 0.4).
+step limit dt <= cfl dz / max (S Phi_face / Phi_cell) with cfl <= 1/2 (:func:`max_time_step`; the default
+cfl is 0.4): 0 and 1 are exact solutions for any S, D and Phi, and a monotone scheme keeps what lies between.
 """
 
 from __future__ import annotations
@@ -43,6 +48,8 @@ __all__ = ["godunov_flux", "max_time_step", "integrate", "CFL_LIMIT",
 CFL_LIMIT = 0.5
 """The largest allowed cfl = dt max S / dz: the limit of the limited second-order scheme's monotonicity."""
 DEFAULT_CFL = 0.4
+SOLID_FLOOR = 0.01
+"""The drive's solid fraction is floored at this share of its largest value in the layer (where it thins out)."""
 
 
 def godunov_flux(phi_left, phi_right, rate):
@@ -55,19 +62,29 @@ def godunov_flux(phi_left, phi_right, rate):
     return godunov_flux_values(phi_left, phi_right, rate)
 
 
-def max_time_step(dz: float, rate_faces, cfl: float = DEFAULT_CFL) -> float:
-    """The largest step (s) of the scheme: cfl dz / max S (inf with no segregation)."""
-    s = float(np.max(rate_faces)) if np.size(rate_faces) else 0.0
+def max_time_step(dz: float, rate_faces, cfl: float = DEFAULT_CFL, solid=None) -> float:
+    """The largest step (s) of the scheme: cfl dz / max S (inf with no segregation); with the solid fraction
+    ``solid`` at the cells, S at each face counts times Phi_face / Phi of the thinner neighbour (the face's
+    flux of partial fraction spread over that cell)."""
+    rate = np.asarray(rate_faces, dtype=float)
+    if solid is not None and rate.size:
+        from bedload.twophase.segregation_kernels import face_solid
+
+        solid = np.asarray(solid, dtype=float)
+        rate = rate * face_solid(solid) / np.minimum(solid[1:], solid[:-1])
+    s = float(np.max(rate)) if rate.size else 0.0
     return math.inf if s <= 0.0 else cfl * dz / s
 
 
 def integrate(phi0, dz: float, rate_faces, diffusivity_faces, times: Sequence[float], *, cfl: float = DEFAULT_CFL,
-              dt: float | None = None) -> np.ndarray:
+              dt: float | None = None, solid=None) -> np.ndarray:
     """phi_s at each of ``times`` (s, increasing, >= 0) from ``phi0`` at t = 0: array (len(times), N).
 
     ``rate_faces`` S and ``diffusivity_faces`` D (m/s, m2/s) at the N - 1 interior faces of the N uniform
-    cells of thickness ``dz`` (m). The step is ``dt`` when given (InputError if it exceeds the limit
-    cfl dz / max S), else the limit itself, shortened to land on every output time. ``cfl`` in (0, 0.5]."""
+    cells of thickness ``dz`` (m); ``solid``: the solid fraction Phi (> 0) at the N cells, steady (default
+    uniform), whose partial fraction of fines Phi phi_s the fluxes carry. The step is ``dt`` when given
+    (InputError if it exceeds the limit :func:`max_time_step`), else the limit itself, shortened to land on
+    every output time. ``cfl`` in (0, 0.5]."""
     phi = np.array(phi0, dtype=float)
     rate_faces = np.asarray(rate_faces, dtype=float)
     diffusivity_faces = np.asarray(diffusivity_faces, dtype=float)
@@ -81,7 +98,11 @@ def integrate(phi0, dz: float, rate_faces, diffusivity_faces, times: Sequence[fl
         raise InputError("segregation: the initial concentration must lie in [0, 1]")
     if not (0.0 < cfl <= CFL_LIMIT):
         raise InputError(f"segregation: cfl must be in (0, {CFL_LIMIT}] (got {cfl})")
-    limit = max_time_step(dz, rate_faces, cfl)
+    if solid is not None:
+        solid = np.asarray(solid, dtype=float)
+        if solid.shape != phi.shape or not np.all(np.isfinite(solid) & (solid > 0)):
+            raise InputError(f"segregation: the solid fraction must be finite and > 0 on the {phi.size} cells")
+    limit = max_time_step(dz, rate_faces, cfl, solid)
     if dt is not None and not (0.0 < dt <= limit):
         raise InputError(f"segregation: dt must be in (0, {limit:.4g}] s, the limit cfl dz / max S (got {dt})")
     step = dt if dt is not None else limit
@@ -101,7 +122,7 @@ def integrate(phi0, dz: float, rate_faces, diffusivity_faces, times: Sequence[fl
     from bedload.twophase.segregation_kernels import run_columns
 
     return run_columns(phi[None], dz, rate_faces[None], diffusivity_faces[None], steps[None].astype(np.int32),
-                       lengths[None], [int(math.isfinite(step))])[0]
+                       lengths[None], [int(math.isfinite(step))], None if solid is None else solid[None])[0]
 
 
 # --- the column of a driving profile -------------------------------------------------------------------
@@ -139,9 +160,10 @@ def centroid(z_cells, phi) -> np.ndarray:
     return (phi * z_cells).sum(axis=-1) / phi.sum(axis=-1)
 
 
-def inventory(phi, dz: float) -> np.ndarray:
-    """The fines' inventory int phi_s dz (m) along the last axis."""
-    return np.asarray(phi, dtype=float).sum(axis=-1) * dz
+def inventory(phi, dz: float, solid=None) -> np.ndarray:
+    """The fines' inventory int Phi phi_s dz (m) along the last axis (``solid`` Phi at the cells, default 1)."""
+    phi = np.asarray(phi, dtype=float)
+    return (phi if solid is None else phi * np.asarray(solid, dtype=float)).sum(axis=-1) * dz
 
 
 # --- driving profiles -------------------------------------------------------------------------------------
@@ -244,6 +266,9 @@ def model_column(case, profile: DrivingProfile, law, initial=None) -> dict:
     start = initial if initial is not None else case_initial_intervals(case, profile.bottom, profile.top)
     phi0 = np.asarray(start, dtype=float) if isinstance(start, np.ndarray) else initial_profile(faces, start)
     solid = np.interp(z_cells, profile.z, np.nan_to_num(np.asarray(profile.phi, dtype=float)))
+    # the drive's solid fraction carries the fines (floored at 1 % of its largest value, where a profile thins
+    # out); a profile without one (all zero) is uniform
+    solid = np.maximum(solid, SOLID_FLOOR * solid.max()) if solid.max() > 0 else np.ones_like(solid)
     return {"z": z_cells, "z_face": inner, "dz": dz, "inertial": inertial, "rate": law.rate(inertial, d_s),
             "diffusivity": law.diffusivity(inertial, d_s), "phi0": phi0, "d_s": d_s, "solid": solid}
 
@@ -279,9 +304,9 @@ def segregate(case, profile: DrivingProfile, *, duration: float | None = None, o
     column = model_column(case, profile, law, initial)
     z_cells, inner, dz = column["z"], column["z_face"], column["dz"]
     inertial, rate, diffusivity = column["inertial"], column["rate"], column["diffusivity"]
-    phi = integrate(column["phi0"], dz, rate, diffusivity, times, cfl=cfl)
-    z_c = centroid(z_cells, phi)
-    step = max_time_step(dz, rate, cfl)
+    phi = integrate(column["phi0"], dz, rate, diffusivity, times, cfl=cfl, solid=column["solid"])
+    z_c = grain_centroid(column, phi)
+    step = max_time_step(dz, rate, cfl, column["solid"])
 
     def var(dims, values, units, long_name):
         return (dims, np.asarray(values, dtype=float), {"units": units, "long_name": long_name})
@@ -289,10 +314,12 @@ def segregate(case, profile: DrivingProfile, *, duration: float | None = None, o
     data = {
         "phi_s": var(("time", "z"), phi, "1", "concentration of the fines within the solid (their share of the "
                      "local solid volume)"),
-        "centroid": var(("time",), z_c, "m", "centre height of the fines, sum z phi_s / sum phi_s"),
+        "centroid": var(("time",), z_c, "m", "centre height of the fines, sum z Phi phi_s / sum Phi phi_s"),
         "centroid_below_top": var(("time",), z_c - profile.top, "m", "height of the fines' centroid relative "
                                   "to the top of the granular layer (negative below it)"),
-        "inventory": var(("time",), inventory(phi, dz), "m", "inventory of the fines int phi_s dz (conserved)"),
+        "inventory": var(("time",), inventory(phi, dz, column["solid"]), "m",
+                         "inventory of the fines int Phi phi_s dz (conserved)"),
+        "solid": var(("z",), column["solid"], "1", "solid fraction Phi of the drive that carries the fines"),
         "inertial": var(("z_face",), inertial, "1", "inertial number of the driving profile at the faces"),
         "segregation_rate": var(("z_face",), rate, "m/s", "segregation rate S = S0 sqrt(g d_s) I^n"),
         "diffusivity": var(("z_face",), diffusivity, "m2/s", "diffusivity D = D0 d_s sqrt(g d_s) I^m"),
@@ -348,11 +375,9 @@ class CentroidHistory:
 
 
 def grain_centroid(column: dict, phi) -> np.ndarray:
-    """The centroid (m) of the fines' grains in the model: z weighted by phi_s times the driving profile's
-    solid fraction (the fines' partial volume fraction), as a run measures it; where the solid fraction is
-    unknown (zero everywhere), by phi_s alone (:func:`centroid`)."""
-    solid = column["solid"]
-    return centroid(column["z"], np.asarray(phi) * solid) if np.any(solid > 0) else centroid(column["z"], phi)
+    """The centroid (m) of the fines' grains in the model: z weighted by their partial volume fraction
+    phi_s Phi (the conserved quantity; Phi the column's solid fraction, uniform where the drive has none)."""
+    return centroid(column["z"], np.asarray(phi) * column["solid"])
 
 
 def history_column(history: CentroidHistory, law) -> dict:
@@ -379,9 +404,9 @@ def predict(history: CentroidHistory, law, cfl: float = DEFAULT_CFL, dt: float |
     if grid.size and grid[0] < history.initial_time - 1e-12:
         raise InputError(f"history {history.name!r}: times before its initial time {history.initial_time:g} s")
     if dt is not None:
-        dt = min(dt, max_time_step(column["dz"], column["rate"], cfl))
+        dt = min(dt, max_time_step(column["dz"], column["rate"], cfl, column["solid"]))
     phi = integrate(column["phi0"], column["dz"], column["rate"], column["diffusivity"],
-                    np.maximum(grid - history.initial_time, 0.0), cfl=cfl, dt=dt)
+                    np.maximum(grid - history.initial_time, 0.0), cfl=cfl, dt=dt, solid=column["solid"])
     out = {"centroid": grain_centroid(column, phi)[inverse[:times.size]]}
     if history.profile_time is not None:
         z_obs = np.asarray(history.profile_z, dtype=float)
@@ -411,13 +436,14 @@ def centroid_rms(history: CentroidHistory, law, cfl: float = DEFAULT_CFL) -> flo
 
 
 def calibrate(histories: Sequence[CentroidHistory], initial=None, *, tie_m_to_n: bool = True,
-              profile_weight: float = 0.0, cfl: float = DEFAULT_CFL) -> dict:
+              profile_weight: float = 0.0, cfl: float = DEFAULT_CFL, progress=None) -> dict:
     """Fit (S0, n, D0) of the law (m = n when ``tie_m_to_n``, Chassagne et al. 2020; else m too) to the
     centroid histories by least squares on (model - measured) / d_s, over ln S0, n, ln D0 (scipy's
     trust-region least_squares, n and m in [0, 5]). Each history is integrated with a fixed step, half of
     the limit of the starting law (shortened only where a trial law needs it), so that the residuals are
     smooth in the coefficients (an adaptive step count jumps with S0). ``profile_weight`` > 0 adds the
     histories' measured profiles, each point's phi_s misfit times that weight (where both are defined).
+    ``progress(evaluations, law, cost)``, when given, is called after each set of integrations.
     Returns {"law", "rms" (m, per history), "rms_d_s", "cost", "nfev", "success"}."""
     from scipy.optimize import least_squares
 
@@ -434,11 +460,13 @@ def calibrate(histories: Sequence[CentroidHistory], initial=None, *, tie_m_to_n:
     steps = []
     for h in histories:
         column = history_column(h, start)
-        steps.append(0.5 * max_time_step(column["dz"], column["rate"], cfl))
+        steps.append(0.5 * max_time_step(column["dz"], column["rate"], cfl, column["solid"]))
 
     use_profiles = profile_weight > 0
     if use_profiles and any(h.phi_s is None for h in histories):
         raise InputError("calibrate: profile_weight > 0 needs measured profiles in every history")
+
+    evaluations = [0]
 
     def residuals(x):
         law = law_of(x)
@@ -449,12 +477,16 @@ def calibrate(histories: Sequence[CentroidHistory], initial=None, *, tie_m_to_n:
             if use_profiles:
                 diff = (answer["phi_s"] - np.asarray(h.phi_s, dtype=float)).ravel()
                 parts.append(profile_weight * np.nan_to_num(diff))
-        return np.concatenate(parts)
+        out = np.concatenate(parts)
+        evaluations[0] += 1
+        if progress is not None:
+            progress(evaluations[0], law, 0.5 * float(out @ out))
+        return out
 
     x0 = [math.log(start.s0), start.n, math.log(max(start.d0, 1e-8))] + ([] if tie_m_to_n else [start.m])
     low = [-20.0, 0.0, -20.0] + ([] if tie_m_to_n else [0.0])
     high = [math.log(100.0), 5.0, math.log(100.0)] + ([] if tie_m_to_n else [5.0])
-    fit = least_squares(residuals, x0, bounds=(low, high), x_scale=1.0, diff_step=1e-4, xtol=1e-10, ftol=1e-10)
+    fit = least_squares(residuals, x0, bounds=(low, high), x_scale=1.0, diff_step=1e-4, xtol=1e-8, ftol=1e-8)
     law = law_of(fit.x)
     rms = [float(np.sqrt(np.mean((predicted_centroid(h, law, cfl, dt) - h.centroid) ** 2)))
            for h, dt in zip(histories, steps)]

@@ -4,6 +4,7 @@ four runs an hour's work; benchmarks/segregation_speed.py measures both). The sc
 
 - segregation: Godunov's flux of f(phi) = S (phi^2 - phi) at each face (:func:`godunov_face_flux`), on states
   reconstructed with van Leer's limited slopes (:func:`van_leer_slope`), advanced by Heun's method (SSP-RK2);
+- the fines' partial fraction Phi phi is what the fluxes carry, Phi the (steady) solid fraction of the drive;
 - diffusion: backward Euler, one tridiagonal solve per step (the Thomas algorithm: the matrix is symmetric and
   diagonally dominant, so it needs no pivoting);
 - Lie splitting: advection, then diffusion, each step.
@@ -49,9 +50,11 @@ def van_leer_slope(below: f64, above: f64) -> f64:
 
 @wp.func
 def segregation_tendency(phi: wp.array2d(dtype=f64), tendency: wp.array2d(dtype=f64), rate: wp.array2d(dtype=f64),
-                         column: int, cells: int, minus_inverse_dz: f64):
-    """d(phi)/dt (1/s) of the segregation flux in each cell of ``column``: -(F_{i+1/2} - F_{i-1/2})/dz, with
-    F = 0 at the bottom and the top; ``rate`` S (m/s) on the interior faces."""
+                         solid: wp.array2d(dtype=f64), solid_faces: wp.array2d(dtype=f64), column: int, cells: int,
+                         minus_inverse_dz: f64):
+    """d(phi)/dt (1/s) of the segregation flux in each cell of ``column``: -(Phi F_{i+1/2} - Phi F_{i-1/2}) /
+    (Phi_i dz), the fines' partial fraction Phi phi carried by the flux Phi F (Phi the solid fraction at the
+    cells and faces), with F = 0 at the bottom and the top; ``rate`` S (m/s) on the interior faces."""
     flux_below = f64(0.0)
     slope = f64(0.0)                                               # the end cells have no slope
     for face in range(cells - 1):
@@ -62,19 +65,20 @@ def segregation_tendency(phi: wp.array2d(dtype=f64), tendency: wp.array2d(dtype=
                                          phi[column, upper + 1] - phi[column, upper])
         left = phi[column, face] + f64(0.5) * slope
         right = phi[column, upper] - f64(0.5) * slope_above
-        flux = godunov_face_flux(left, right, rate[column, face])
-        tendency[column, face] = (flux - flux_below) * minus_inverse_dz
+        flux = solid_faces[column, face] * godunov_face_flux(left, right, rate[column, face])
+        tendency[column, face] = (flux - flux_below) * minus_inverse_dz / solid[column, face]
         flux_below = flux
         slope = slope_above
-    tendency[column, cells - 1] = (f64(0.0) - flux_below) * minus_inverse_dz
+    tendency[column, cells - 1] = (f64(0.0) - flux_below) * minus_inverse_dz / solid[column, cells - 1]
 
 
 @wp.func
 def diffusion_solve(phi: wp.array2d(dtype=f64), work: wp.array2d(dtype=f64), conductance: wp.array2d(dtype=f64),
-                    column: int, cells: int, step: f64):
-    """One backward-Euler step of d(phi)/dt = d/dz (D dphi/dz) with no flux at the ends, in place:
-    (1 + k_{i-1} + k_i) phi_i - k_{i-1} phi_{i-1} - k_i phi_{i+1} = phi_i(old), k = dt D / dz^2 at the faces
-    (``conductance`` holds D / dz^2, 1/s). The matrix's columns sum to 1, so the step conserves sum(phi)."""
+                    solid: wp.array2d(dtype=f64), column: int, cells: int, step: f64):
+    """One backward-Euler step of Phi d(phi)/dt = d/dz (Phi D dphi/dz) with no flux at the ends, in place:
+    (Phi_i + k_{i-1} + k_i) phi_i - k_{i-1} phi_{i-1} - k_i phi_{i+1} = Phi_i phi_i(old), k = dt Phi D / dz^2
+    at the faces (``conductance`` holds Phi D / dz^2, 1/s). The matrix's columns sum to Phi_i, so the step
+    conserves sum(Phi phi)."""
     k_below = f64(0.0)
     factor_below = f64(0.0)                                        # c'_{i-1} of the Thomas algorithm
     solved_below = f64(0.0)                                        # y_{i-1}
@@ -82,9 +86,9 @@ def diffusion_solve(phi: wp.array2d(dtype=f64), work: wp.array2d(dtype=f64), con
         k_above = f64(0.0)
         if i < cells - 1:
             k_above = step * conductance[column, i]
-        pivot = f64(1.0) + k_above + k_below + k_below * factor_below
+        pivot = solid[column, i] + k_above + k_below + k_below * factor_below
         factor = -k_above / pivot
-        solved = (phi[column, i] + k_below * solved_below) / pivot
+        solved = (solid[column, i] * phi[column, i] + k_below * solved_below) / pivot
         phi[column, i] = solved
         work[column, i] = factor
         factor_below = factor
@@ -98,12 +102,13 @@ def diffusion_solve(phi: wp.array2d(dtype=f64), work: wp.array2d(dtype=f64), con
 @wp.kernel
 def integrate_columns(phi: wp.array2d(dtype=f64), stage: wp.array2d(dtype=f64), tendency: wp.array2d(dtype=f64),
                       work: wp.array2d(dtype=f64), rate: wp.array2d(dtype=f64), conductance: wp.array2d(dtype=f64),
-                      minus_inverse_dz: wp.array(dtype=f64), advects: wp.array(dtype=wp.int32),
+                      solid: wp.array2d(dtype=f64), solid_faces: wp.array2d(dtype=f64), minus_inverse_dz: wp.array(dtype=f64), advects: wp.array(dtype=wp.int32),
                       segment_steps: wp.array2d(dtype=wp.int32), segment_step: wp.array2d(dtype=f64),
                       out: wp.array3d(dtype=f64)):
     """Each thread: one column from ``phi`` through its segments, segment k of ``segment_steps[c, k]`` steps of
     ``segment_step[c, k]`` s, storing phi at the end of each in ``out[c, k]``; ``advects[c]`` = 0 skips the
-    segregation (S = 0 everywhere). ``stage``, ``tendency``, ``work``: scratch of phi's shape."""
+    segregation (S = 0 everywhere); ``solid`` and ``solid_faces``: Phi at the cells and interior faces.
+    ``stage``, ``tendency``, ``work``: scratch of phi's shape."""
     column = wp.tid()
     cells = phi.shape[1]
     scale = minus_inverse_dz[column]
@@ -111,13 +116,13 @@ def integrate_columns(phi: wp.array2d(dtype=f64), stage: wp.array2d(dtype=f64), 
         h = segment_step[column, segment]
         for _ in range(segment_steps[column, segment]):
             if advects[column] != 0:
-                segregation_tendency(phi, tendency, rate, column, cells, scale)
+                segregation_tendency(phi, tendency, rate, solid, solid_faces, column, cells, scale)
                 for i in range(cells):
                     stage[column, i] = phi[column, i] + h * tendency[column, i]
-                segregation_tendency(stage, tendency, rate, column, cells, scale)
+                segregation_tendency(stage, tendency, rate, solid, solid_faces, column, cells, scale)
                 for i in range(cells):
                     phi[column, i] = f64(0.5) * (phi[column, i] + stage[column, i] + h * tendency[column, i])
-            diffusion_solve(phi, work, conductance, column, cells, h)
+            diffusion_solve(phi, work, conductance, solid, column, cells, h)
         for i in range(cells):
             out[column, segment, i] = phi[column, i]
 
@@ -141,17 +146,26 @@ def godunov_flux_values(left, right, rate) -> np.ndarray:
     return flux.numpy().reshape(shape)
 
 
-def run_columns(phi0, dz, rate, diffusivity, steps, step_lengths, advects) -> np.ndarray:
+def face_solid(solid) -> np.ndarray:
+    """The solid fraction at the interior faces (along the last axis): the mean of the two cells'."""
+    solid = np.asarray(solid, dtype=float)
+    return 0.5 * (solid[..., 1:] + solid[..., :-1])
+
+
+def run_columns(phi0, dz, rate, diffusivity, steps, step_lengths, advects, solid=None) -> np.ndarray:
     """Integrate columns side by side: ``phi0`` (columns, N); ``dz`` (m) per column; S and D (m/s, m2/s) on the
-    (columns, N - 1) interior faces; ``steps`` (int) and ``step_lengths`` (s), each (columns, segments); returns
-    phi (columns, segments, N) at the end of each segment."""
+    (columns, N - 1) interior faces; ``steps`` (int) and ``step_lengths`` (s), each (columns, segments);
+    ``solid``: the solid fraction Phi > 0 at the (columns, N) cells (default 1: uniform); returns phi
+    (columns, segments, N) at the end of each segment."""
     phi0 = np.atleast_2d(np.asarray(phi0, dtype=float))
     columns, cells = phi0.shape
     dz = np.broadcast_to(np.asarray(dz, dtype=float), (columns,))
     steps = np.atleast_2d(np.asarray(steps, dtype=np.int32))
     lengths = np.atleast_2d(np.asarray(step_lengths, dtype=float))
+    solid = np.ones((columns, cells)) if solid is None else np.asarray(solid, dtype=float).reshape(columns, cells)
+    at_faces = face_solid(solid)
     rate = np.asarray(rate, dtype=float).reshape(columns, cells - 1)
-    conductance = np.asarray(diffusivity, dtype=float).reshape(columns, cells - 1) / (dz * dz)[:, None]
+    conductance = at_faces * np.asarray(diffusivity, dtype=float).reshape(columns, cells - 1) / (dz * dz)[:, None]
     # scratch and face arrays keep at least one column of faces so that N = 1 launches too
     faces = max(cells - 1, 1)
 
@@ -165,6 +179,7 @@ def run_columns(phi0, dz, rate, diffusivity, steps, step_lengths, advects) -> np
     out = wp.zeros((columns, steps.shape[1], cells), dtype=f64, device=DEVICE)
     wp.launch(integrate_columns, dim=columns,
               inputs=[phi, *scratch, faces_array(rate), faces_array(conductance),
+                      wp.array(solid, dtype=f64, device=DEVICE), faces_array(at_faces),
                       wp.array(-1.0 / dz, dtype=f64, device=DEVICE),
                       wp.array(np.asarray(advects, dtype=np.int32).reshape(columns), dtype=wp.int32, device=DEVICE),
                       wp.array(steps, dtype=wp.int32, device=DEVICE), wp.array(lengths, dtype=f64, device=DEVICE)],
