@@ -219,6 +219,9 @@ def test_segregation_model_and_law_points_from_a_run(mixed_run):
     history = history_from_run(out)
     series = xr.load_dataset(out / "timeseries.nc")
     assert np.array_equal(history.centroid, series["centroid"].values[:, 1])
+    # each window's mean stands for the window's centre (its end minus half its length)
+    window = sim.case.output.class_profile_period
+    assert np.allclose(history.profile_time, series["profile_time"].values - window / 2, atol=1e-9)
     assert np.nanmin(history.phi_s) >= 0 and np.nanmax(history.phi_s) <= 1 + 1e-12
     assert np.isfinite(centroid_rms(history, LITERATURE_LAW)) and np.isfinite(profile_rms(history, LITERATURE_LAW))
 

@@ -73,12 +73,21 @@ def driving_analysis(analysis: xr.Dataset, ts: xr.Dataset, case, inertial: str =
                                                  "the series of every fluid period (window_inertial)"}))
 
 
+def class_window(case) -> float:
+    """The length (s) of the windows of a mixture's per-class profiles (phi_class, vx_p_window): whole fluid
+    periods in output.class_profile_period, as the run averages them."""
+    from bedload.coupling.schedule import periods_in
+
+    period = case.numerics.fluid_period
+    return periods_in(case.output.class_profile_period, period) * period
+
+
 def history_from_run(run_dir, name: str | None = None, *, start: float | None = None,
                      cell: float | None = None, inertial: str = "average") -> CentroidHistory:
     """The measured descent of a mixture's run directory: its own case, its driving profile
     (:func:`profile_from_analysis` of its ``profiles.nc``), the centroid of the fines (the smallest class)
-    over time and phi_s = phi_fine / phi on the windows of ``phi_class`` (NaN where phi < 0.05), all from its
-    ``timeseries.nc``; z above the domain bottom. With ``start`` (s), the history begins at the first window
+    over time and phi_s = phi_fine / phi on the windows of ``phi_class`` (NaN where phi < 0.05) at the windows'
+    centres (:func:`class_window`), all from its ``timeseries.nc``; z above the domain bottom. With ``start`` (s), the history begins at the first window
     of ``phi_class`` that ends at or after it, the model starting there from that window's measured phi_s
     (the times before it are dropped); ``cell`` (m): the thickness of the model's cells (default the run's
     slices); ``inertial``: the I_dry of the driving profile, :func:`driving_analysis`."""
@@ -102,10 +111,12 @@ def history_from_run(run_dir, name: str | None = None, *, start: float | None = 
     if cell is not None:
         profile = replace(profile, cell=float(cell))
     time, centroid = ts["time"].values.astype(float), ts["centroid"].values[:, k].astype(float)
-    profile_time = ts["profile_time"].values.astype(float)
+    window_end = ts["profile_time"].values.astype(float)
+    # a window's mean stands for its centre: the model starts from it, and is compared with it, there
+    profile_time = window_end - 0.5 * class_window(case)
     initial_time, initial = 0.0, None
     if start is not None:
-        later = np.flatnonzero(profile_time >= start)
+        later = np.flatnonzero(window_end >= start)
         if later.size == 0:
             raise InputError(f"run {str(run_dir)!r}: no window of phi_class ends at or after {start:g} s")
         first = int(later[0])
