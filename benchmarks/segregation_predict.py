@@ -32,6 +32,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from bedload.twophase.segregation import LOOSE_TOP_LEVEL
 from report_outputs import check_report_outputs, write_report
 from segregation_law import run_directories, runs_parser
 
@@ -61,7 +62,7 @@ def steady_start(points) -> float:
 
 
 def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D_S, free_m=False,
-            inertial="average", initial=None):
+            inertial="average", initial=None, loose_top=None):
     from bedload.rheology.segregation_runs import compare_with_run, history_from_run, law_points_of_run
     from bedload.twophase.segregation import calibrate
 
@@ -73,7 +74,7 @@ def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D
     starts = {r: steady_start(law_points_of_run(r)) for r in run_dirs}
     histories, cells = {}, {}
     for r in run_dirs:
-        h = history_from_run(r, start=starts[r], inertial=inertial)
+        h = history_from_run(r, start=starts[r], inertial=inertial, loose_top=loose_top)
         cells[r] = float(min(h.case.sizes.diameters)) / cells_per_d_s
         histories[r] = replace(h, profile=replace(h.profile, cell=cells[r]))
     groups = {"all": train} if pooled else {}
@@ -82,7 +83,8 @@ def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D
             groups.setdefault(f"{size_ratio(histories[r].case):.3g}", []).append(r)
     laws = {}
     result = {"holdout": holdout, "profile_weight": profile_weight, "pooled": pooled, "free_m": free_m,
-              "inertial": inertial, "initial": None if initial is None else law_dict(initial), "calibration": {},
+              "inertial": inertial, "loose_top": loose_top,
+              "initial": None if initial is None else law_dict(initial), "calibration": {},
               "predictions": {}}
     for key, runs in groups.items():
         def report(evaluations, law, cost, key=key):
@@ -94,13 +96,15 @@ def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D
         laws[key] = fit["law"]
         result["calibration"][key] = {"runs": [r.name for r in runs], "law": law_dict(fit["law"]),
                                       "rms_centroid_d_s": dict(zip([r.name for r in runs], fit["rms_d_s"])),
-                                      "nfev": fit["nfev"], "success": fit["success"]}
+                                      "nfev": fit["nfev"], "success": fit["success"],
+                                      "reference_inertial": fit["reference_inertial"]}
     comparisons = {}
     for r in held:
         key = "all" if pooled else f"{size_ratio(histories[r].case):.3g}"
         if key not in laws:
             raise SystemExit(f"segregation_predict: no training run of size ratio {key} for {r.name}")
-        comparison = compare_with_run(r, laws[key], ee=True, start=starts[r], cell=cells[r], inertial=inertial)
+        comparison = compare_with_run(r, laws[key], ee=True, start=starts[r], cell=cells[r], inertial=inertial,
+                                      loose_top=loose_top)
         comparisons[r] = comparison
         result["predictions"][r.name] = {"law": key, "shields": comparison["history"].profile.shields,
                                          "start_s": starts[r],
@@ -114,7 +118,8 @@ def analyse(run_dirs, holdout, profile_weight, pooled, cells_per_d_s=CELLS_PER_D
 
 def markdown(result) -> str:
     out = [f"Calibrated ({'all sizes together' if result['pooled'] else 'per size ratio'}, profile weight "
-           f"{result['profile_weight']:g}, {'m fitted apart from n' if result.get('free_m') else 'm = n'}, I_dry {'of the series' if result.get('inertial') == 'window' else 'of the time average'}), held out {', '.join(result['holdout'])}:", "",
+           f"{result['profile_weight']:g}, {'m fitted apart from n' if result.get('free_m') else 'm = n'}, I_dry {'of the series' if result.get('inertial') == 'window' else 'of the time average'}, "
+           f"{'layer to the bed surface' if result.get('loose_top') is None else 'layer to phi = %g of its largest' % result['loose_top']}), held out {', '.join(result['holdout'])}:", "",
            "| law | calibrated on | S0 | n | m | D0 | centroid RMS on its own runs (d_s) |", "|---|---|---|---|---|---|---|"]
     for key, c in result["calibration"].items():
         law = c["law"]
@@ -182,10 +187,16 @@ def main(argv=None) -> int:
     parser.add_argument("--initial", metavar="S0,N,D0[,M]",
                         help="the calibration's starting law (default LITERATURE_LAW; M defaults to N): a start "
                         "near the answer saves least-squares iterations, each a full set of integrations")
+    parser.add_argument("--loose-top", type=float, default=LOOSE_TOP_LEVEL, metavar="LEVEL",
+                        help="the model's layer reaches above the bed surface to where phi falls to LEVEL times its "
+                        "largest value, I held at its surface value there, so that it holds the run's fines "
+                        f"(default {LOOSE_TOP_LEVEL}; 0.5: the layer ends at the surface)")
     parser.add_argument("--free-m", action="store_true",
                         help="fit the diffusivity's exponent m apart from the flux's n (default: m = n)")
     args = parser.parse_args(argv)
     check_report_outputs(parser, args)
+    if not (0 < args.loose_top <= 0.5):
+        parser.error(f"--loose-top: must be in (0, 0.5] (got {args.loose_top})")
     if not (args.profile_weight >= 0 and math.isfinite(args.profile_weight)):
         parser.error(f"--profile-weight: must be finite and >= 0 (got {args.profile_weight})")
     initial = None
@@ -201,7 +212,8 @@ def main(argv=None) -> int:
             parser.error(f"--initial: three or four positive numbers S0,N,D0[,M] with N, M <= 5 (got {args.initial!r})")
         initial = SegregationLaw(s0=values[0], n=values[1], d0=values[2], m=values[3] if len(values) == 4 else values[1])
     result, comparisons = analyse(run_directories(args.runs), args.holdout, args.profile_weight, args.pooled,
-                                  free_m=args.free_m, inertial=args.inertial, initial=initial)
+                                  free_m=args.free_m, inertial=args.inertial, initial=initial,
+                                  loose_top=None if args.loose_top == 0.5 else args.loose_top)
     write_report(markdown(result), result, args)
     if args.figure is not None:
         figure(comparisons, args.figure)

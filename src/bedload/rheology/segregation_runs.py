@@ -17,6 +17,7 @@ import xarray as xr
 
 from bedload.errors import InputError
 from bedload.rheology.segregation import load_timeseries
+from bedload.twophase.segregation import LOOSE_TOP_LEVEL, with_loose_top
 
 if TYPE_CHECKING:
     from bedload.twophase.segregation import CentroidHistory
@@ -83,14 +84,17 @@ def class_window(case) -> float:
 
 
 def history_from_run(run_dir, name: str | None = None, *, start: float | None = None,
-                     cell: float | None = None, inertial: str = "average") -> CentroidHistory:
+                     cell: float | None = None, inertial: str = "average",
+                     loose_top: float | None = LOOSE_TOP_LEVEL) -> CentroidHistory:
     """The measured descent of a mixture's run directory: its own case, its driving profile
     (:func:`profile_from_analysis` of its ``profiles.nc``), the centroid of the fines (the smallest class)
     over time and phi_s = phi_fine / phi on the windows of ``phi_class`` (NaN where phi < 0.05) at the windows'
     centres (:func:`class_window`), all from its ``timeseries.nc``; z above the domain bottom. With ``start`` (s), the history begins at the first window
     of ``phi_class`` that ends at or after it, the model starting there from that window's measured phi_s
     (the times before it are dropped); ``cell`` (m): the thickness of the model's cells (default the run's
-    slices); ``inertial``: the I_dry of the driving profile, :func:`driving_analysis`."""
+    slices); ``inertial``: the I_dry of the driving profile, :func:`driving_analysis`; ``loose_top``: the layer
+    reaches above the bed surface to where phi falls to this share of its largest value, so that the model
+    holds the run's fines (:func:`~bedload.twophase.segregation.with_loose_top`; None: up to the surface)."""
     from dataclasses import replace
 
     from bedload.case import load_case
@@ -108,6 +112,8 @@ def history_from_run(run_dir, name: str | None = None, *, start: float | None = 
     with np.errstate(invalid="ignore", divide="ignore"):
         phi_s = np.where(total >= 0.05, phi_k[:, k, :] / np.where(total > 0, total, 1.0), np.nan)
     profile = profile_from_analysis(driving_analysis(analysis, ts, case, inertial), case)
+    if loose_top is not None:
+        profile = with_loose_top(profile, loose_top)
     if cell is not None:
         profile = replace(profile, cell=float(cell))
     time, centroid = ts["time"].values.astype(float), ts["centroid"].values[:, k].astype(float)
@@ -130,13 +136,14 @@ def history_from_run(run_dir, name: str | None = None, *, start: float | None = 
 
 
 def compare_with_run(run_dir, law=None, *, ee: bool = True, ee_options: dict | None = None,
-                     start: float | None = None, cell: float | None = None, inertial: str = "average") -> dict:
+                     start: float | None = None, cell: float | None = None, inertial: str = "average",
+                     loose_top: float | None = LOOSE_TOP_LEVEL) -> dict:
     """The model against a mixture's run (issue 33, item 4): the run's measured history
     (:func:`history_from_run`) and the model's predictions with ``law`` (default the run's ``[segregation]``
     table), driven once by the run's own I(z) ("EL") and, with ``ee``, once by the EE model's at the run's
     measured Shields number ("EE"), that profile placed with its bed surface at the run's (the datums differ:
-    docs/mixtures.md). ``start``, ``cell`` and ``inertial``: as :func:`history_from_run` (the EE drive on
-    the same cells).
+    docs/mixtures.md). ``start``, ``cell``, ``inertial`` and ``loose_top``: as :func:`history_from_run` (the
+    EE drive on the same cells, its layer reaching as high above its own surface).
     Returns {"history", "law", "predictions": {label: predict(...)}, "rms_centroid_d_s", "mean_offset_d_s"
     and "rms_about_offset_d_s" (the model's centroid minus the grains': its RMS, its mean and the RMS about
     that mean, which measures the descent free of a constant offset; in d_s), "rms_phi_s": {label: value},
@@ -145,7 +152,7 @@ def compare_with_run(run_dir, law=None, *, ee: bool = True, ee_options: dict | N
 
     from bedload.twophase.segregation import fine_class, predict, profile_from_ee, shifted
 
-    history = history_from_run(run_dir, start=start, cell=cell, inertial=inertial)
+    history = history_from_run(run_dir, start=start, cell=cell, inertial=inertial, loose_top=loose_top)
     law = law if law is not None else history.case.segregation_table.law()
     d_s = float(history.case.sizes.diameters[fine_class(history.case)])
     histories = {"EL": history}
@@ -153,7 +160,10 @@ def compare_with_run(run_dir, law=None, *, ee: bool = True, ee_options: dict | N
     if ee:
         theta = history.profile.shields
         ee_profile = profile_from_ee(history.case, theta if math.isfinite(theta) else None, **(ee_options or {}))
-        placed = shifted(ee_profile, history.profile.top - ee_profile.top, history.profile.datum)
+        surface = history.profile.top if history.profile.surface is None else history.profile.surface
+        placed = shifted(ee_profile, surface - ee_profile.top, history.profile.datum)
+        if loose_top is not None:
+            placed = with_loose_top(placed, loose_top)
         histories["EE"] = replace(history, profile=replace(placed, cell=cell))
     predictions = {label: predict(h, law) for label, h in histories.items()}
     rms_c = {label: float(np.sqrt(np.mean((p["centroid"] - history.centroid) ** 2))) / d_s

@@ -41,7 +41,7 @@ from bedload.version import __version__
 
 __all__ = ["godunov_flux", "max_time_step", "integrate", "CFL_LIMIT",
            "DEFAULT_CFL", "column_grid", "initial_profile", "centroid", "inventory", "DrivingProfile", "granular_top",
-           "profile_from_ee", "monodisperse", "fine_class", "case_initial_intervals", "segregate",
+           "profile_from_ee", "with_loose_top", "LOOSE_TOP_LEVEL", "monodisperse", "fine_class", "case_initial_intervals", "segregate",
            "write_segregation", "model_column", "CentroidHistory", "predicted_centroid", "centroid_rms",
            "calibrate", "predict", "profile_rms", "shifted", "grain_centroid", "history_column"]
 
@@ -172,7 +172,8 @@ class DrivingProfile:
     """The inertial-number profile that drives the model, on its own z (m) and datum: ``inertial`` I(z) (-),
     ``phi`` the total solid fraction (-), the granular layer [``bottom``, ``top``] (m, same datum), ``source``
     and ``datum`` in words, ``shields`` of the flow that gave it (NaN if unknown); ``cell`` the thickness (m)
-    of the model's cells over it (default: the profile's own spacing)."""
+    of the model's cells over it (default: the profile's own spacing); ``surface`` the bed surface (m) when
+    the layer reaches above it (:func:`with_loose_top`; None: the top is the surface)."""
 
     z: np.ndarray
     inertial: np.ndarray
@@ -183,6 +184,36 @@ class DrivingProfile:
     datum: str
     shields: float = float("nan")
     cell: float | None = None
+    surface: float | None = None
+
+
+LOOSE_TOP_LEVEL = 0.1
+"""The level (share of the largest phi) to which :func:`with_loose_top` extends a layer by default."""
+
+
+def with_loose_top(profile: DrivingProfile, level: float = LOOSE_TOP_LEVEL) -> DrivingProfile:
+    """The profile with its layer extended above its top, the bed surface, to where phi falls to ``level``
+    times its largest value (:func:`granular_top`), I held above the surface at its value there.
+
+    A run's fines are not all below its bed surface (half the largest phi): the top of a thick fine layer and
+    the fines in motion lie above it, and a model that drops them starts with its centroid up to 0.6 d_s below
+    the grains'. Above the surface the pressure vanishes and I_dry grows without bound (to 5-7 in the runs'
+    loose top): a dense-flow law S ~ I^n is not extrapolated there, and I is held at its surface value.
+    ``surface`` records where the bed surface was."""
+    if not (0.0 < level <= 0.5):
+        raise InputError(f"segregation: the loose top's level must be in (0, 0.5] of the largest phi (got {level})")
+    surface = profile.top if profile.surface is None else profile.surface
+    top = granular_top(profile.z, profile.phi, profile.bottom, level)
+    if top <= surface:
+        return replace(profile, surface=surface)
+    z = np.asarray(profile.z, dtype=float)
+    above = z > surface
+    if profile.surface is None:
+        i_surface = float(np.interp(surface, z, profile.inertial))
+    else:                                       # extended before: I above the surface is already held
+        i_surface = float(np.asarray(profile.inertial)[above][0]) if above.any() else 0.0
+    inertial = np.where(above, i_surface, profile.inertial)
+    return replace(profile, inertial=inertial, top=top, surface=surface)
 
 
 def granular_top(z, phi, bottom: float, level: float = 0.5) -> float:
@@ -436,15 +467,21 @@ def centroid_rms(history: CentroidHistory, law, cfl: float = DEFAULT_CFL) -> flo
 
 
 def calibrate(histories: Sequence[CentroidHistory], initial=None, *, tie_m_to_n: bool = True,
-              profile_weight: float = 0.0, cfl: float = DEFAULT_CFL, progress=None) -> dict:
+              profile_weight: float = 0.0, cfl: float = DEFAULT_CFL, progress=None, workers: int | None = None) -> dict:
     """Fit (S0, n, D0) of the law (m = n when ``tie_m_to_n``, Chassagne et al. 2020; else m too) to the
-    centroid histories by least squares on (model - measured) / d_s, over ln S0, n, ln D0 (scipy's
-    trust-region least_squares, n and m in [0, 5]). Each history is integrated with a fixed step, half of
-    the limit of the starting law (shortened only where a trial law needs it), so that the residuals are
-    smooth in the coefficients (an adaptive step count jumps with S0). ``profile_weight`` > 0 adds the
-    histories' measured profiles, each point's phi_s misfit times that weight (where both are defined).
-    ``progress(evaluations, law, cost)``, when given, is called after each set of integrations.
-    Returns {"law", "rms" (m, per history), "rms_d_s", "cost", "nfev", "success"}."""
+    centroid histories by least squares on (model - measured) / d_s (scipy's trust-region least_squares, n and
+    m in [0, 5]). The unknowns are ln S(I_ref)/sqrt(g d_s) = ln S0 + n ln I_ref, n, ln D0 + m ln I_ref (and m),
+    I_ref the median I where the fines start: S at the fines' own I is what the descent measures, and S0 at
+    I = 1 alone slides along a valley with n (the fit then takes many more steps). Each history is integrated
+    with a fixed step, half of the limit of the starting law (shortened only where a trial law needs it), so
+    that the residuals are smooth in the coefficients (an adaptive step count jumps with S0); the histories
+    run side by side on ``workers`` threads (default: one per history, up to the CPU count). ``profile_weight``
+    > 0 adds the histories' measured profiles, each point's phi_s misfit times that weight (where both are
+    defined). ``progress(evaluations, law, cost)``, when given, is called after each set of integrations.
+    Returns {"law", "rms" (m, per history), "rms_d_s", "cost", "nfev", "success", "reference_inertial"}."""
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
     from scipy.optimize import least_squares
 
     from bedload.laws.segregation import LITERATURE_LAW, SegregationLaw
@@ -454,47 +491,61 @@ def calibrate(histories: Sequence[CentroidHistory], initial=None, *, tie_m_to_n:
     start = initial if initial is not None else LITERATURE_LAW
     d_s = [float(h.case.sizes.diameters[fine_class(h.case)]) for h in histories]
 
-    def law_of(x):
-        return SegregationLaw(s0=math.exp(x[0]), n=x[1], d0=math.exp(x[2]), m=x[1] if tie_m_to_n else x[3])
-
-    steps = []
+    steps, where_fines = [], []
     for h in histories:
         column = history_column(h, start)
         steps.append(0.5 * max_time_step(column["dz"], column["rate"], cfl, column["solid"]))
+        at_fines = np.interp(column["z_face"], column["z"], column["phi0"]) > 0.05
+        where_fines.append(column["inertial"][at_fines & (column["inertial"] > 0)])
+    pooled = np.concatenate(where_fines)
+    log_reference = float(np.log(np.median(pooled))) if pooled.size else 0.0
+
+    def law_of(x):
+        n = float(x[1])
+        m = n if tie_m_to_n else float(x[3])
+        return SegregationLaw(s0=math.exp(x[0] - n * log_reference), n=n, d0=math.exp(x[2] - m * log_reference), m=m)
 
     use_profiles = profile_weight > 0
     if use_profiles and any(h.phi_s is None for h in histories):
         raise InputError("calibrate: profile_weight > 0 needs measured profiles in every history")
-
+    threads = max(1, min(len(histories), workers if workers is not None else (os.cpu_count() or 1)))
     evaluations = [0]
 
-    def residuals(x):
-        law = law_of(x)
-        parts = []
-        for h, ds, dt in zip(histories, d_s, steps):
-            answer = predict(h, law, cfl, dt) if use_profiles else {"centroid": predicted_centroid(h, law, cfl, dt)}
-            parts.append((answer["centroid"] - h.centroid) / ds)
-            if use_profiles:
-                diff = (answer["phi_s"] - np.asarray(h.phi_s, dtype=float)).ravel()
-                parts.append(profile_weight * np.nan_to_num(diff))
-        out = np.concatenate(parts)
-        evaluations[0] += 1
-        if progress is not None:
-            progress(evaluations[0], law, 0.5 * float(out @ out))
-        return out
+    def misfit(args):
+        h, ds, dt, law = args
+        answer = predict(h, law, cfl, dt) if use_profiles else {"centroid": predicted_centroid(h, law, cfl, dt)}
+        parts = [(answer["centroid"] - h.centroid) / ds]
+        if use_profiles:
+            diff = (answer["phi_s"] - np.asarray(h.phi_s, dtype=float)).ravel()
+            parts.append(profile_weight * np.nan_to_num(diff))
+        return parts
 
-    x0 = [math.log(start.s0), start.n, math.log(max(start.d0, 1e-8))] + ([] if tie_m_to_n else [start.m])
-    low = [-20.0, 0.0, -20.0] + ([] if tie_m_to_n else [0.0])
-    high = [math.log(100.0), 5.0, math.log(100.0)] + ([] if tie_m_to_n else [5.0])
-    fit = least_squares(residuals, x0, bounds=(low, high), x_scale=1.0, diff_step=1e-4, xtol=1e-8, ftol=1e-8)
-    law = law_of(fit.x)
-    rms = [float(np.sqrt(np.mean((predicted_centroid(h, law, cfl, dt) - h.centroid) ** 2)))
-           for h, dt in zip(histories, steps)]
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        def residuals(x):
+            law = law_of(x)
+            jobs = [(h, ds, dt, law) for h, ds, dt in zip(histories, d_s, steps)]
+            out = np.concatenate([part for parts in pool.map(misfit, jobs) for part in parts])
+            evaluations[0] += 1
+            if progress is not None:
+                progress(evaluations[0], law, 0.5 * float(out @ out))
+            return out
+
+        m_start = [] if tie_m_to_n else [start.m]
+        x0 = [math.log(start.s0) + start.n * log_reference, start.n,
+              math.log(max(start.d0, 1e-8)) + start.m * log_reference] + m_start
+        x0[1] = min(max(x0[1], 0.0), 5.0)
+        low = [-60.0, 0.0, -60.0] + ([] if tie_m_to_n else [0.0])
+        high = [20.0, 5.0, 20.0] + ([] if tie_m_to_n else [5.0])
+        fit = least_squares(residuals, x0, bounds=(low, high), x_scale=1.0, diff_step=1e-4, xtol=1e-8, ftol=1e-8)
+        law = law_of(fit.x)
+        rms = [float(np.sqrt(np.mean(parts[0] ** 2))) * ds
+               for parts, ds in zip(pool.map(misfit, [(h, ds, dt, law) for h, ds, dt in zip(histories, d_s, steps)]),
+                                    d_s)]
     return {"law": law, "rms": rms, "rms_d_s": [r / ds for r, ds in zip(rms, d_s)], "cost": float(fit.cost),
-            "nfev": int(fit.nfev), "success": bool(fit.success)}
+            "nfev": int(fit.nfev), "success": bool(fit.success), "reference_inertial": math.exp(log_reference)}
 
 
 def shifted(profile: DrivingProfile, offset: float, datum: str) -> DrivingProfile:
     """The profile moved up by ``offset`` (m) into another datum (described by ``datum``)."""
     return replace(profile, z=profile.z + offset, bottom=profile.bottom + offset, top=profile.top + offset,
-                   datum=datum)
+                   surface=None if profile.surface is None else profile.surface + offset, datum=datum)
