@@ -229,23 +229,31 @@ def _synthetic_profile(top=0.06):
 
 def test_the_loose_top_holds_the_fines_above_the_surface():
     """with_loose_top: the layer reaches up to where phi falls to the level (0.6 exp(-(z - 0.06)/0.002) = 0.06 at
-    z = 0.06 + 0.002 ln 10), I above the old top (the surface) held at its value there; shifted moves the
-    surface with the rest; a level outside (0, 0.5] is refused."""
+    z = 0.06 + 0.002 ln 10), I above the old top (the surface) held at its value there and at most 1; shifted
+    moves the surface with the rest; a level outside (0, 0.5] is refused."""
+    from dataclasses import replace
+
     from bedload.twophase.segregation import shifted, with_loose_top
 
     profile = _synthetic_profile()
     loose = with_loose_top(profile, 0.1)
     assert loose.surface == profile.top
+    held = with_loose_top(profile, 0.1, inertial_max=10.0)
     assert loose.top == pytest.approx(0.06 + 0.002 * math.log(10), abs=2e-5)
     above = profile.z > profile.top
-    assert np.all(loose.inertial[above] == pytest.approx(np.interp(profile.top, profile.z, profile.inertial)))
-    assert np.array_equal(loose.inertial[~above], profile.inertial[~above])
+    assert np.all(held.inertial[above] == pytest.approx(np.interp(profile.top, profile.z, profile.inertial)))
+    assert np.array_equal(loose.inertial[~above], np.minimum(profile.inertial[~above], 1.0))
     again = with_loose_top(loose, 0.1)                                      # the surface stays where it was
     assert (again.top, again.surface) == (loose.top, loose.surface) and np.array_equal(again.inertial, loose.inertial)
     assert shifted(loose, 0.01, "elsewhere").surface == pytest.approx(profile.top + 0.01)
     for level in (0.0, 0.6, float("nan")):
         with pytest.raises(InputError, match="loose top"):
             with_loose_top(profile, level)
+    # the drive's I is capped at inertial_max (1 by default) throughout, below the surface too
+    strong = replace(profile, inertial=30 * profile.inertial)            # up to 2.8 below the surface
+    capped = with_loose_top(strong, 0.1)
+    assert strong.inertial[~above].max() > 2.7 and capped.inertial.max() == 1.0
+    assert np.array_equal(capped.inertial[~above], np.minimum(strong.inertial[~above], 1.0))
 
 
 def test_segregate_dataset_and_files(tmp_path):

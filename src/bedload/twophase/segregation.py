@@ -41,7 +41,7 @@ from bedload.version import __version__
 
 __all__ = ["godunov_flux", "max_time_step", "integrate", "CFL_LIMIT",
            "DEFAULT_CFL", "column_grid", "initial_profile", "centroid", "inventory", "DrivingProfile", "granular_top",
-           "profile_from_ee", "with_loose_top", "LOOSE_TOP_LEVEL", "monodisperse", "fine_class", "case_initial_intervals", "segregate",
+           "profile_from_ee", "with_loose_top", "LOOSE_TOP_LEVEL", "INERTIAL_MAX", "monodisperse", "fine_class", "case_initial_intervals", "segregate",
            "write_segregation", "model_column", "CentroidHistory", "predicted_centroid", "centroid_rms",
            "calibrate", "predict", "profile_rms", "shifted", "grain_centroid", "history_column"]
 
@@ -191,28 +191,39 @@ LOOSE_TOP_LEVEL = 0.1
 """The level (share of the largest phi) to which :func:`with_loose_top` extends a layer by default."""
 
 
-def with_loose_top(profile: DrivingProfile, level: float = LOOSE_TOP_LEVEL) -> DrivingProfile:
+INERTIAL_MAX = 1.0
+"""The largest I a loose top's drive keeps (:func:`with_loose_top`): the law is measured where the fine layer's
+edge sits, I 1e-3 to 1e-1, and S ~ I^1.6-1.9 taken to the I of 2-7 of a loose top would move fines at metres
+per second (and force steps of 10 us)."""
+
+
+def with_loose_top(profile: DrivingProfile, level: float = LOOSE_TOP_LEVEL,
+                   inertial_max: float = INERTIAL_MAX) -> DrivingProfile:
     """The profile with its layer extended above its top, the bed surface, to where phi falls to ``level``
-    times its largest value (:func:`granular_top`), I held above the surface at its value there.
+    times its largest value (:func:`granular_top`), I held above the surface at its value there, and I at
+    most ``inertial_max`` throughout.
 
     A run's fines are not all below its bed surface (half the largest phi): the top of a thick fine layer and
     the fines in motion lie above it, and a model that drops them starts with its centroid up to 0.6 d_s below
     the grains'. Above the surface the pressure vanishes and I_dry grows without bound (to 5-7 in the runs'
-    loose top): a dense-flow law S ~ I^n is not extrapolated there, and I is held at its surface value.
-    ``surface`` records where the bed surface was."""
+    loose top): a dense-flow law S ~ I^n is not extrapolated there, so I is held at its surface value, and
+    not taken beyond ``inertial_max`` (:data:`INERTIAL_MAX`) anywhere. ``surface`` records where the bed
+    surface was."""
     if not (0.0 < level <= 0.5):
         raise InputError(f"segregation: the loose top's level must be in (0, 0.5] of the largest phi (got {level})")
+    if not inertial_max > 0:
+        raise InputError(f"segregation: inertial_max must be > 0 (got {inertial_max})")
     surface = profile.top if profile.surface is None else profile.surface
     top = granular_top(profile.z, profile.phi, profile.bottom, level)
     if top <= surface:
-        return replace(profile, surface=surface)
+        return replace(profile, inertial=np.minimum(profile.inertial, inertial_max), surface=surface)
     z = np.asarray(profile.z, dtype=float)
     above = z > surface
     if profile.surface is None:
         i_surface = float(np.interp(surface, z, profile.inertial))
     else:                                       # extended before: I above the surface is already held
         i_surface = float(np.asarray(profile.inertial)[above][0]) if above.any() else 0.0
-    inertial = np.where(above, i_surface, profile.inertial)
+    inertial = np.minimum(np.where(above, i_surface, profile.inertial), inertial_max)
     return replace(profile, inertial=inertial, top=top, surface=surface)
 
 
