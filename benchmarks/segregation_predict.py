@@ -13,7 +13,9 @@ too) is calibrated by
 of them at once), on their centroid histories plus ``--profile-weight`` times their phi_s profiles, each
 from the start of its steady flow (the first window whose Shields number is within 10 % of the averaging
 phase's, as benchmarks/segregation_law.py counts them), the model starting there from the measured phi_s,
-on cells d_s/5 thick. Each
+on cells d_s/5 thick, the layer reaching above the bed surface to phi = ``--loose-top`` (0.1) of its largest
+value with I held at its surface value and at most 1 (:func:`bedload.twophase.segregation.with_loose_top`).
+Each calibration prints its progress (one line per set of integrations) to stderr. Each
 held-out run is then predicted with its size ratio's law (:func:`bedload.rheology.segregation_runs.
 compare_with_run`): the RMS of the centroid over the run in d_s (the issue's bar: 0.3 d_s, driven by the run's
 own I(z)), its mean offset and the RMS about it, and the RMS of phi_s, for both drives. ``--inertial window``

@@ -31,6 +31,8 @@ def refused(script: str, *args: str) -> str:
     ("segregation_predict.py", ["--initial", "0.6,1.4"], "--initial: three or four positive numbers"),
     ("segregation_predict.py", ["--initial", "0.6,-1,0.5"], "--initial: three or four positive numbers"),
     ("segregation_predict.py", ["--initial", "0.6,x,0.5"], "--initial: three or four positive numbers"),
+    ("segregation_predict.py", ["--loose-top", "0"], "--loose-top: must be in (0, 0.5]"),
+    ("segregation_predict.py", ["--loose-top", "nan"], "--loose-top: must be in (0, 0.5]"),
 ])
 def test_bad_values_are_refused_in_one_line(script, args, says, tmp_path):
     report = tmp_path / "report.json"

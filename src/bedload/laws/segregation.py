@@ -102,12 +102,12 @@ Mech. 741, 252-279) and Schlick et al. (2015, J. Fluid Mech. 765, 632-652), segr
 gamma d_s = I sqrt(P/rho_p) at P = rho_p g d_s (S0 = 0.1, D0 = 0.04); m = n as Chassagne et al. (2020) found
 necessary. Orders of magnitude, recalled and not re-checked against the papers' text (docs/mixtures.md)."""
 
-MEASURED_LAW = SegregationLaw(s0=0.991, n=1.62, d0=0.455, m=1.62)
+MEASURED_LAW = SegregationLaw(s0=0.261, n=1.26, d0=0.133, m=1.26)
 """The case default: the law calibrated on our grains (issue 33, item 4; docs/validation/segregation_law.md),
 by :func:`bedload.twophase.segregation.calibrate` on the centroid histories and phi_s profiles of four runs of
 6 mm grains under one or two layers of 4 mm fines (d_l/d_s = 1.5, YADE biDisperse's mixture) at theta 0.1
 and 0.4, m = n, driven by each run's own time-averaged I(z) (benchmarks/segregation_predict.py,
 docs/validation/segregation_predict_r1p5.json; the model carrying the fines' partial fraction on the drive's
-solid fraction). It predicts the two held-out runs at theta 0.2 within 0.11 and 0.17 d_s RMS in the fines'
-centroid. Measured at d_l/d_s = 1.5 only: for another size ratio, calibrate (d_l/d_s = 2 gives other
+solid fraction, its layer reaching above the bed surface: with_loose_top). It predicts the two held-out runs
+at theta 0.2 within 0.09 and 0.14 d_s RMS in the fines' centroid. Measured at d_l/d_s = 1.5 only: for another size ratio, calibrate (d_l/d_s = 2 gives other
 coefficients, docs/validation/segregation_law.md)."""
