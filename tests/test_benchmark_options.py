@@ -53,3 +53,8 @@ def test_an_unwritable_output_is_refused_before_the_work(tmp_path):
 def test_yade_bidisperse_refuses_an_unknown_start():
     line = refused("yade_bidisperse.py", "--out", "Y", "--start", "cold")
     assert "--start" in line and "settled" in line
+
+
+def test_segregation_speed_refuses_bad_options(tmp_path):
+    assert "--repeat: must be >= 1" in refused("segregation_speed.py", "--repeat", "0")
+    assert "not a run directory" in refused("segregation_speed.py", str(tmp_path))
