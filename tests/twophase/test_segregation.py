@@ -246,6 +246,12 @@ def test_the_loose_top_holds_the_fines_above_the_surface():
     again = with_loose_top(loose, 0.1)                                      # the surface stays where it was
     assert (again.top, again.surface) == (loose.top, loose.surface) and np.array_equal(again.inertial, loose.inertial)
     assert shifted(loose, 0.01, "elsewhere").surface == pytest.approx(profile.top + 0.01)
+    # the case's layers still fill the bed up to the surface: the same fines, the loose top starts without
+    case = load_case(BIDISPERSE)
+    cut, extended = model_column(case, profile, MEASURED_LAW), model_column(case, loose, MEASURED_LAW)
+    assert extended["z"].size > cut["z"].size
+    assert inventory(extended["phi0"], extended["dz"]) == pytest.approx(inventory(cut["phi0"], cut["dz"]), rel=1e-9)
+    assert np.all(extended["phi0"][extended["z"] > profile.top] == 0.0)
     for level in (0.0, 0.6, float("nan")):
         with pytest.raises(InputError, match="loose top"):
             with_loose_top(profile, level)

@@ -305,7 +305,9 @@ def model_column(case, profile: DrivingProfile, law, initial=None) -> dict:
     z_cells, faces, dz = column_grid(profile.z, profile.bottom, profile.top, profile.cell)
     inner = faces[1:-1]
     inertial = np.interp(inner, profile.z, profile.inertial)
-    start = initial if initial is not None else case_initial_intervals(case, profile.bottom, profile.top)
+    # the case's layers fill the bed up to its surface (a loose top above it starts without fines)
+    bed_top = profile.top if profile.surface is None else profile.surface
+    start = initial if initial is not None else case_initial_intervals(case, profile.bottom, bed_top)
     phi0 = np.asarray(start, dtype=float) if isinstance(start, np.ndarray) else initial_profile(faces, start)
     solid = np.interp(z_cells, profile.z, np.nan_to_num(np.asarray(profile.phi, dtype=float)))
     # the drive's solid fraction carries the fines (floored at 1 % of its largest value, where a profile thins
