@@ -4,8 +4,8 @@ one archived law run, driven by its own I(z) with a calibrated law, over the run
     python benchmarks/segregation_speed.py [RUN_DIR] [--repeat 3]
 
 RUN_DIR (default docs/validation/segregation_law_r2_f2/r2_f2_t0.1, d_l/d_s 2) is built into its model column as
-benchmarks/segregation_predict.py does (cells d_s/5 thick, from the start of the steady flow, the calibration's
-fixed step of half the limit). Prints the cells N, the steps, the best wall time of ``--repeat`` integrations
+benchmarks/segregation_predict.py does (cells d_s/5 thick, from the start of the steady flow, the layer's loose
+top, the calibration's fixed step of half the limit), with the law of docs/validation/segregation_predict_r2.json. Prints the cells N, the steps, the best wall time of ``--repeat`` integrations
 after one warm-up (which compiles the kernel on a first use), the steps per second, the device and the commit.
 It only reads the run.
 """
@@ -13,6 +13,7 @@ It only reads the run.
 from __future__ import annotations
 
 import argparse
+import json
 import platform
 import subprocess
 import sys
@@ -25,6 +26,7 @@ import numpy as np
 from segregation_predict import CELLS_PER_D_S, steady_start
 
 DEFAULT_RUN = Path(__file__).resolve().parents[1] / "docs/validation/segregation_law_r2_f2/r2_f2_t0.1"
+RECORD = Path(__file__).resolve().parents[1] / "docs/validation/segregation_predict_r2.json"
 
 
 def main(argv=None) -> int:
@@ -43,7 +45,8 @@ def main(argv=None) -> int:
     history = history_from_run(args.run, start=steady_start(law_points_of_run(args.run)))
     d_s = float(min(history.case.sizes.diameters))
     history = replace(history, profile=replace(history.profile, cell=d_s / CELLS_PER_D_S))
-    law = SegregationLaw(s0=2.476, n=1.689, d0=1.565, m=1.689)          # docs/validation/segregation_predict_r2.json
+    # the law calibrated at this size ratio with the time-averaged I (docs/validation/segregation_predict_r2.json)
+    law = SegregationLaw(**json.loads(RECORD.read_text())["calibration"]["2"]["law"])
     column = history_column(history, law)
     step = 0.5 * max_time_step(column["dz"], column["rate"])
     times = np.unique(np.maximum(np.asarray(history.time, float) - history.initial_time, 0.0))

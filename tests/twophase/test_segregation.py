@@ -203,6 +203,9 @@ def test_time_step_limit_is_enforced():
         integrate(np.full(10, 0.5), 0.1, rate, diffusivity, [1.0], cfl=0.6)
     with pytest.raises(InputError, match="initial concentration"):
         integrate(np.full(10, 1.5), 0.1, rate, diffusivity, [1.0])
+    for solid in (np.zeros(10), np.full(9, 0.5), np.full(10, np.nan)):
+        with pytest.raises(InputError, match="solid fraction must be finite and > 0 on the 10 cells"):
+            integrate(np.full(10, 0.5), 0.1, rate, diffusivity, [1.0], solid=solid)
 
 
 # --- the case, the driving profiles, the dataset ---------------------------------------------------------

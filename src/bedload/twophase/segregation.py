@@ -551,9 +551,13 @@ def calibrate(histories: Sequence[CentroidHistory], initial=None, *, tie_m_to_n:
         high = [20.0, 5.0, 20.0] + ([] if tie_m_to_n else [5.0])
         fit = least_squares(residuals, x0, bounds=(low, high), x_scale=1.0, diff_step=1e-4, xtol=1e-8, ftol=1e-8)
         law = law_of(fit.x)
-        rms = [float(np.sqrt(np.mean(parts[0] ** 2))) * ds
-               for parts, ds in zip(pool.map(misfit, [(h, ds, dt, law) for h, ds, dt in zip(histories, d_s, steps)]),
-                                    d_s)]
+    # the centroid misfit of each history at the answer, from the fit's own residuals (in their order: each
+    # history's centroids (in d_s), then its profiles when used)
+    rms, at = [], 0
+    for h, ds in zip(histories, d_s):
+        centroids = fit.fun[at:at + np.size(h.centroid)]
+        rms.append(float(np.sqrt(np.mean(centroids ** 2))) * ds)
+        at += np.size(h.centroid) + (np.size(h.phi_s) if use_profiles else 0)
     return {"law": law, "rms": rms, "rms_d_s": [r / ds for r, ds in zip(rms, d_s)], "cost": float(fit.cost),
             "nfev": int(fit.nfev), "success": bool(fit.success), "reference_inertial": math.exp(log_reference)}
 
