@@ -299,12 +299,17 @@ def segregate(
                                             "(default: channel.shields, else the case's water depth)."),
     duration: Optional[float] = typer.Option(None, "--duration", help="Simulated time (s); overrides "
                                              "segregation.duration."),
+    loose_top: Optional[float] = typer.Option(None, "--loose-top", help="Extend the layer above the bed surface "
+                                              "to where phi falls to this share of its largest value, in (0, 0.5] "
+                                              "(the default law was calibrated with 0.1); default: the layer "
+                                              "ends at the surface."),
 ):
     """The continuum size-segregation model (Thornton-Gray flux, I-dependent coefficients) of a mixture: the
     fines' concentration phi_s(z, t) and centroid in DIR/segregation.nc and DIR/segregation.png."""
     from bedload.rheology.commands import segregate_command
 
-    written = segregate_command(case_file, out, from_run=from_run, ee=ee, duration=duration, shields=shields)
+    written = segregate_command(case_file, out, from_run=from_run, ee=ee, duration=duration, shields=shields,
+                                loose_top=loose_top)
     for name, path in written.items():
         console.print(f"  {name:<12} {path}")
 

@@ -290,6 +290,7 @@ def test_segregate_dataset_and_files(tmp_path):
         for name in ("phi_s", "centroid", "centroid_below_top", "inventory", "segregation_rate", "diffusivity"):
             assert back[name].attrs["units"] and back[name].attrs["long_name"]
         assert back.attrs["datum"] == profile.datum and back.attrs["s0"] == MEASURED_LAW.s0
+        assert back.attrs["bed_surface"] == back.attrs["layer_top"] == pytest.approx(profile.top)
     assert written["figure"].stat().st_size > 10_000
     mixed = load_case(BIDISPERSE, **{"particles.arrangement": "mixed"})
     assert np.allclose(segregate(mixed, profile, duration=1.0)["phi_s"][0], f_s)
@@ -363,6 +364,8 @@ def test_command_refuses_bad_input_and_writes_nothing(tmp_path):
         [BIDISPERSE, "--out", str(out), "--from-run", str(tmp_path)],      # no profiles.nc there
         [BIDISPERSE, "--out", str(out), "--ee", "--shields", "9"],
         [BIDISPERSE, "--out", str(out), "--ee", "--duration", "-1"],
+        [BIDISPERSE, "--out", str(out), "--ee", "--loose-top", "0.7"],
+        [BIDISPERSE, "--out", str(out), "--ee", "--loose-top", "0"],
         ["examples/cases/el_h9.toml", "--out", str(out), "--ee"],          # one size: no fines
     ]
     for args in cases:
@@ -379,6 +382,17 @@ def test_command_with_the_ee_profile(tmp_path):
     with xr.open_dataset(tmp_path / "segregation.nc", engine="h5netcdf") as ds:
         assert ds.attrs["datum"] == "z above the domain bottom"              # the EE output's own datum
         assert float(ds["centroid"][-1]) < float(ds["centroid"][0])
+        cut = (ds.attrs["layer_top"], ds.attrs["bed_surface"], float(ds["inventory"][0]))
+    assert cut[0] == cut[1]
+    # with the loose top: the layer reaches above the surface, the case's fines start below it, the same fines
+    loose_dir = tmp_path / "loose"
+    result = CliRunner().invoke(app, ["segregate", BIDISPERSE, "--out", str(loose_dir), "--ee", "--duration", "10",
+                                      "--loose-top", "0.1"])
+    assert result.exit_code == 0, result.output
+    with xr.open_dataset(loose_dir / "segregation.nc", engine="h5netcdf") as ds:
+        assert ds.attrs["bed_surface"] == pytest.approx(cut[1]) and ds.attrs["layer_top"] > cut[1]
+        assert float(ds["inventory"][0]) == pytest.approx(cut[2], rel=0.02)
+        assert np.all(ds["phi_s"].isel(time=0).values[ds["z"].values > cut[1]] == 0.0)
 
 
 def test_a_history_started_from_a_measured_state_and_the_grains_centroid():

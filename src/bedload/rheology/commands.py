@@ -209,14 +209,18 @@ def fit(runs: Iterable, range: tuple[float, float] | str = DEFAULT_RANGE, inerti
 
 
 def segregate_command(case_path, out_dir, *, from_run=None, ee: bool = False, duration: float | None = None,
-                      shields: float | None = None) -> dict:
+                      shields: float | None = None, loose_top: float | None = None) -> dict:
     """The body of ``bedload segregate CASE.toml --out DIR (--from-run RUN | --ee [--shields X])
-    [--duration S]``: validates everything before it writes (InputError), drives the model by the run's
-    measured I(z) or by the EE model's, writes DIR/segregation.nc, DIR/segregation.png and DIR/case.toml."""
+    [--duration S] [--loose-top LEVEL]``: validates everything before it writes (InputError), drives the model
+    by the run's measured I(z) or by the EE model's (with ``loose_top``, its layer reaching above the bed
+    surface to where phi falls to that share of its largest value, as the calibration of the default law did:
+    :func:`~bedload.twophase.segregation.with_loose_top`), writes DIR/segregation.nc, DIR/segregation.png and
+    DIR/case.toml."""
     from bedload.case import load_case
     from bedload.io.atomic import write_text
     from bedload.rheology.segregation_runs import profile_from_analysis
-    from bedload.twophase.segregation import fine_class, profile_from_ee, segregate, write_segregation
+    from bedload.twophase.segregation import (fine_class, profile_from_ee, segregate, with_loose_top,
+                                              write_segregation)
 
     case = load_case(case_path)
     fine_class(case)
@@ -228,6 +232,8 @@ def segregate_command(case_path, out_dir, *, from_run=None, ee: bool = False, du
         raise InputError(f"--shields: must be in (0, 5] (got {shields})")
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise InputError(f"--duration: must be > 0 s (got {duration})")
+    if loose_top is not None and not (0.0 < loose_top <= 0.5):
+        raise InputError(f"--loose-top: must be in (0, 0.5], a share of the largest phi (got {loose_top})")
     if from_run is not None:
         run = Path(from_run)
         if not (run / "profiles.nc").is_file():
@@ -235,6 +241,8 @@ def segregate_command(case_path, out_dir, *, from_run=None, ee: bool = False, du
         profile = profile_from_analysis(run)           # on the run's own case (its rough bottom)
     else:
         profile = profile_from_ee(case, shields)
+    if loose_top is not None:
+        profile = with_loose_top(profile, loose_top)
     ds = segregate(case, profile, duration=duration)
     paths = write_segregation(ds, out_dir)
     paths["case"] = write_text(Path(out_dir) / "case.toml", case.to_toml())

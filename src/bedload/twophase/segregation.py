@@ -375,7 +375,8 @@ def segregate(case, profile: DrivingProfile, *, duration: float | None = None, o
     ds.attrs.update({
         "title": "continuum size segregation (Thornton, Gray & Hogg 2006; Gray & Chugunov 2006) driven by I(z)",
         "bedload_version": __version__, "case": case.to_toml(), "source": profile.source, "datum": profile.datum,
-        "layer_bottom": float(profile.bottom), "layer_top": float(profile.top), "fine_diameter": d_s,
+        "layer_bottom": float(profile.bottom), "layer_top": float(profile.top),
+        "bed_surface": float(profile.top if profile.surface is None else profile.surface), "fine_diameter": d_s,
         "fine_class": k, "s0": law.s0, "n": law.n, "d0": law.d0, "m": law.m, "cfl": cfl,
         "time_step": float(min(step, period)), "cells": int(z_cells.size), "cell_thickness": float(dz),
         "driving_shields": float(profile.shields),
