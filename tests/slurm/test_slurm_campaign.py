@@ -13,6 +13,7 @@ slow tests.
 from __future__ import annotations
 
 import csv
+import datetime
 import os
 import re
 import signal
@@ -89,6 +90,23 @@ def _current_job(lines: list[str]) -> tuple[str, int] | None:
     return None
 
 
+def _seconds_to_walltime_stop(lines: list[str], after: int) -> float:
+    """Seconds from now to the walltime stop that the run's current job announced (its 'on Slurm job N: stops
+    with a checkpoint at HH:MM:SS' line, ``after`` lines from the end, local time); 0 once the job has written
+    that stop's checkpoint, infinity when it announced none."""
+    if any("walltime: checkpoint written" in line for line in lines[len(lines) - after:]):
+        return 0.0
+    line = lines[len(lines) - 1 - after]
+    stamp, stop = re.match(r"(\S+)", line), re.search(r"stops with a checkpoint at (\d\d):(\d\d):(\d\d)", line)
+    if not (stamp and stop):
+        return float("inf")
+    logged = datetime.datetime.fromisoformat(stamp.group(1))
+    deadline = logged.replace(hour=int(stop.group(1)), minute=int(stop.group(2)), second=int(stop.group(3)))
+    if deadline < logged - datetime.timedelta(hours=12):      # the stop falls after midnight
+        deadline += datetime.timedelta(days=1)
+    return (deadline - datetime.datetime.now()).total_seconds()
+
+
 def _same_bits(a: Path, b: Path) -> int:
     """Assert that two netCDF files hold the same variables with the same bits; returns how many were compared."""
     with xr.open_dataset(a, engine="h5netcdf") as x, xr.open_dataset(b, engine="h5netcdf") as y:
@@ -110,10 +128,14 @@ def test_campaign_on_slurm_survives_walltime_scancel_and_restart(slurm, tmp_path
                              cwd=tmp_path, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     procs = [first, reference]
     try:
-        # 1. scancel the job of run "scancel" once it has run at least a second (a checkpoint) in that job
+        # 1. scancel the job of run "scancel" while it runs with a checkpoint on disk, well before its own
+        #    walltime stop (a job that starts late on a loaded machine may reach that stop within seconds)
         def running_job():
-            job = _current_job(_log(out, "scancel"))
-            return job[0] if job and job[1] >= 2 and (out / "runs/scancel/checkpoint.npz").is_file() else None
+            lines = _log(out, "scancel")
+            job = _current_job(lines)
+            if not job or job[1] < 2 or not (out / "runs/scancel/checkpoint.npz").is_file():
+                return None
+            return job[0] if _seconds_to_walltime_stop(lines, job[1]) > 10.0 else None
 
         cancelled = _wait(running_job, 600, "run 'scancel' running under Slurm", [first])
         subprocess.run(["scancel", cancelled], check=True)
