@@ -160,8 +160,7 @@ def compare_with_run(run_dir, law=None, *, ee: bool = True, ee_options: dict | N
     if ee:
         theta = history.profile.shields
         ee_profile = profile_from_ee(history.case, theta if math.isfinite(theta) else None, **(ee_options or {}))
-        surface = history.profile.top if history.profile.surface is None else history.profile.surface
-        placed = shifted(ee_profile, surface - ee_profile.top, history.profile.datum)
+        placed = shifted(ee_profile, history.profile.bed_surface - ee_profile.top, history.profile.datum)
         if loose_top is not None:
             placed = with_loose_top(placed, loose_top)
         histories["EE"] = replace(history, profile=replace(placed, cell=cell))

@@ -186,6 +186,11 @@ class DrivingProfile:
     cell: float | None = None
     surface: float | None = None
 
+    @property
+    def bed_surface(self) -> float:
+        """The bed surface (m): ``surface`` where the layer reaches above it, else the layer's top."""
+        return self.top if self.surface is None else self.surface
+
 
 LOOSE_TOP_LEVEL = 0.1
 """The level (share of the largest phi) to which :func:`with_loose_top` extends a layer by default."""
@@ -213,7 +218,7 @@ def with_loose_top(profile: DrivingProfile, level: float = LOOSE_TOP_LEVEL,
         raise InputError(f"segregation: the loose top's level must be in (0, 0.5] of the largest phi (got {level})")
     if not inertial_max > 0:
         raise InputError(f"segregation: inertial_max must be > 0 (got {inertial_max})")
-    surface = profile.top if profile.surface is None else profile.surface
+    surface = profile.bed_surface
     top = granular_top(profile.z, profile.phi, profile.bottom, level)
     if top <= surface:
         return replace(profile, inertial=np.minimum(profile.inertial, inertial_max), surface=surface)
@@ -306,8 +311,7 @@ def model_column(case, profile: DrivingProfile, law, initial=None) -> dict:
     inner = faces[1:-1]
     inertial = np.interp(inner, profile.z, profile.inertial)
     # the case's layers fill the bed up to its surface (a loose top above it starts without fines)
-    bed_top = profile.top if profile.surface is None else profile.surface
-    start = initial if initial is not None else case_initial_intervals(case, profile.bottom, bed_top)
+    start = initial if initial is not None else case_initial_intervals(case, profile.bottom, profile.bed_surface)
     phi0 = np.asarray(start, dtype=float) if isinstance(start, np.ndarray) else initial_profile(faces, start)
     solid = np.interp(z_cells, profile.z, np.nan_to_num(np.asarray(profile.phi, dtype=float)))
     # the drive's solid fraction carries the fines (floored at 1 % of its largest value, where a profile thins
@@ -376,7 +380,7 @@ def segregate(case, profile: DrivingProfile, *, duration: float | None = None, o
         "title": "continuum size segregation (Thornton, Gray & Hogg 2006; Gray & Chugunov 2006) driven by I(z)",
         "bedload_version": __version__, "case": case.to_toml(), "source": profile.source, "datum": profile.datum,
         "layer_bottom": float(profile.bottom), "layer_top": float(profile.top),
-        "bed_surface": float(profile.top if profile.surface is None else profile.surface), "fine_diameter": d_s,
+        "bed_surface": float(profile.bed_surface), "fine_diameter": d_s,
         "fine_class": k, "s0": law.s0, "n": law.n, "d0": law.d0, "m": law.m, "cfl": cfl,
         "time_step": float(min(step, period)), "cells": int(z_cells.size), "cell_thickness": float(dz),
         "driving_shields": float(profile.shields),
